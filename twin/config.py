@@ -1,0 +1,64 @@
+"""Reading YAML descriptions with schema validation; errors name the file, the key and the value."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+import schemas
+from twin.errors import ConfigError
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe loader that also reads YAML 1.2 floats such as ``220.0e9`` and ``1e-3`` as numbers."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
+
+
+def _key_path(path: Any) -> str:
+    parts = [f"[{p}]" if isinstance(p, int) else f".{p}" for p in path]
+    return "".join(parts).lstrip(".") or "(top level)"
+
+
+def validate(data: Any, schema_name: str, source: str) -> dict[str, Any]:
+    """Validate ``data`` against ``schemas/<schema_name>.schema.json``; raise ConfigError."""
+    validator = jsonschema.Draft202012Validator(schemas.load(schema_name))
+    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.path), list(e.path)))
+    if errors:
+        err = max(errors, key=lambda e: len(e.absolute_path))
+        raise ConfigError(source, _key_path(err.absolute_path), err.instance, err.message)
+    return data
+
+
+def load_yaml(path: str | Path, schema_name: str) -> dict[str, Any]:
+    """Read and validate a YAML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ConfigError(str(path), "(file)", str(path), f"cannot read: {err.strerror}") from err
+    return parse_yaml(text, schema_name, str(path))
+
+
+def parse_yaml(text: str, schema_name: str, source: str) -> dict[str, Any]:
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as err:
+        raise ConfigError(source, "(syntax)", None, f"not valid YAML: {err}") from err
+    return validate(data, schema_name, source)
