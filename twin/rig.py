@@ -22,6 +22,10 @@ import yaml
 from twin.config import load_yaml, parse_yaml
 from twin.errors import ConfigError
 
+# Dense modal damping and the matrix exponential grow as N^2-N^3: beyond this the model is
+# far finer than any torsional effect needs (modes converge below 0.1 % at 50 m elements).
+MAX_ELEMENTS = 1000
+
 
 @dataclass(frozen=True)
 class LumpedChain:
@@ -106,6 +110,13 @@ def _geometry_chain(d: dict[str, Any], source: str) -> LumpedChain:
     total = float(bounds[-1])
     h = float(d["discretization"]["element_length"])
     n_el = max(1, round(total / h))
+    if n_el > MAX_ELEMENTS:
+        raise ConfigError(
+            source,
+            "discretization.element_length",
+            h,
+            f"gives {n_el} elements over {total:g} m; at most {MAX_ELEMENTS} are supported",
+        )
     edges = np.linspace(0.0, total, n_el + 1)
     j_el = np.zeros(n_el)
     compliance = np.zeros(n_el)

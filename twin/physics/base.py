@@ -159,6 +159,9 @@ class LawBase(ParamsMixin):
     """Defaults for memoryless laws."""
 
     state_size: ClassVar[int] = 0
+    # True when static and kinetic torque (with the memory scaled alike) are proportional to
+    # WOB; False when part of the torque (cutting, viscous) does not scale with it.
+    WOB_SCALED: ClassVar[bool] = True
     stick_band_rad_s: float = 1e-4
 
     def initial_state(self) -> State:

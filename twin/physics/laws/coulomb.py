@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from twin.physics.base import LAWS, BitContext, LawBase, State, positive, sign
+from twin.physics.base import LAWS
+from twin.physics.laws._dry_friction import DryFrictionLaw
 
 
 @LAWS.register("coulomb")
 @dataclass(frozen=True, slots=True)
-class Coulomb(LawBase):
+class Coulomb(DryFrictionLaw):
     """Stiction plus Coulomb friction, Karnopp form (seed 001_f77267d81116d73d Eq. 8 and
     "Dry friction plus Karnopp's model").
 
@@ -27,19 +28,3 @@ class Coulomb(LawBase):
         {"mu_static": 0.3, "mu_kinetic": 0.5},
         {"band": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        bad = positive(self, "mu_static", "mu_kinetic", "band")
-        if self.mu_static < self.mu_kinetic:
-            bad.append(("mu_static", self.mu_static, f"must be >= mu_kinetic {self.mu_kinetic}"))
-        return bad
-
-    @property
-    def stick_band_rad_s(self) -> float:  # type: ignore[override]
-        return self.band
-
-    def static_torque_nm(self, ctx: BitContext, z: State) -> float:
-        return self.mu_static * ctx.wob_n * ctx.radius_m
-
-    def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        return self.mu_kinetic * ctx.wob_n * ctx.radius_m * sign(omega_rad_s)

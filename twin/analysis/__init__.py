@@ -1,0 +1,1 @@
+"""Analyses on the string model: modes, stick-slip index, stability maps."""

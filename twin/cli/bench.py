@@ -1,0 +1,25 @@
+"""``twin bench``: speed figures measured side by side in one run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from twin.bench import run_all
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmark figures (simulator vs RK45 baseline, ...)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--quick", action="store_true", help="skip the slow baselines")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    figures = run_all(quick=args.quick)
+    if args.json:
+        print(json.dumps(figures, indent=1))
+    else:
+        for k, v in figures.items():
+            print(f"{k:40s} {v:.6g}" if isinstance(v, float) else f"{k:40s} {v}")
+    return 0

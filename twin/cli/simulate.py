@@ -1,0 +1,57 @@
+"""``twin simulate``: one run of a rig and model at a surface speed and WOB."""
+
+from __future__ import annotations
+
+import argparse
+
+from twin.analysis.stability import stick_slip_index_pct
+from twin.physics.model import load_model
+from twin.rig import load_rig
+from twin.sim.simulator import STARTS, Drive, simulate
+from twin.units import RAD_S_PER_RPM
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="simulate a rig and model at a surface speed and WOB")
+    p.add_argument("rig", help="rig YAML")
+    p.add_argument("--model", required=True, help="model YAML")
+    p.add_argument("--srpm", type=float, required=True, help="surface speed set point, rpm")
+    p.add_argument("--wob", type=float, required=True, help="weight on bit, N")
+    p.add_argument("--duration", type=float, default=60.0, help="s")
+    p.add_argument("--dt", type=float, default=0.005, help="time step, s")
+    p.add_argument("--start", choices=STARTS, default="rest")
+    p.add_argument("--out", default=None, help="write the run as an MCAP log")
+    p.add_argument("--plot", default=None, help="write a PNG plot of the run")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    chain = load_rig(args.rig)
+    model = load_model(args.model)
+    res = simulate(
+        chain,
+        model,
+        Drive.constant(args.srpm, args.wob),
+        duration_s=args.duration,
+        dt_s=args.dt,
+        start=args.start,
+    )
+    tail = res.after(args.duration - min(20.0, args.duration / 2))
+    ss = stick_slip_index_pct(tail.omega_bit_rad_s, args.srpm)
+    rpm = tail.omega_bit_rad_s / RAD_S_PER_RPM
+    print(
+        f"{chain.name} / {model.name}: SRPM {args.srpm:g} rpm, WOB {args.wob / 1e3:g} kN, "
+        f"start {args.start}: SS {ss:.0f} % (bit {rpm.min():.1f}..{rpm.max():.1f} rpm, "
+        f"stick {100 * tail.stick.mean():.0f} % of the last {tail.t_s[-1] - tail.t_s[0]:.0f} s)"
+    )
+    if args.out:
+        from replay.generator import write_simulation
+
+        write_simulation(args.out, chain, model, res)
+        print(f"wrote {args.out}")
+    if args.plot:
+        from twin.analysis.plots import plot_run
+
+        plot_run(res, args.plot, f"{chain.name} / {model.name}: SS {ss:.0f} %")
+        print(f"wrote {args.plot}")
+    return 0

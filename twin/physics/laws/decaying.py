@@ -1,0 +1,42 @@
+"""Karnopp friction whose sliding coefficient decays hyperbolically with the bit speed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from twin.physics.base import LAWS, BitContext, positive
+from twin.physics.laws._dry_friction import DryFrictionLaw
+
+
+@LAWS.register("decaying")
+@dataclass(frozen=True, slots=True)
+class Decaying(DryFrictionLaw):
+    """Karnopp's model with a decaying friction term (seed 001_f77267d81116d73d, after
+    Brett 1992):
+
+        mu_b(w) = (mu_static - mu_kinetic) / (1 + gamma*|w|) + mu_kinetic,
+        T = WOB * R_b * mu_b(w) * sign(w) sliding, |T| <= mu_static * WOB * R_b held at rest,
+
+    speeds below ``band`` (D_v, rad/s) count as stick; ``gamma`` in s/rad. The seed gives no
+    values: the coefficients are the ``coulomb`` defaults and gamma that of ``exp_decay``, so
+    the laws differ only in the shape of the decay.
+    """
+
+    mu_static: float = 0.55
+    mu_kinetic: float = 0.35
+    gamma: float = 0.5
+    band: float = 1e-4
+
+    INVALID = (
+        {"gamma": 0.0},
+        {"gamma": -1.0},
+        {"mu_static": 0.2, "mu_kinetic": 0.3},
+        {"mu_kinetic": -0.1},
+        {"band": -1e-4},
+    )
+
+    def check(self) -> list[tuple[str, object, str]]:
+        return DryFrictionLaw.check(self) + positive(self, "gamma")
+
+    def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
+        return 1.0 / (1.0 + self.gamma * abs(omega_rad_s))

@@ -1,0 +1,1 @@
+"""Simulation of the lumped string: exact linear part, nonsmooth bit handled per step."""

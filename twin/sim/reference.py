@@ -1,0 +1,116 @@
+"""Reference integration with ``scipy.integrate.solve_ivp``: the route the seeds take.
+
+The bit-rock law enters as a smooth function, its sign regularized as
+T(w) * tanh(|w| / eps) (seed 003_9ed0fe971ef462ea Eq. 4-2), so it has no exact stick; it is
+used to cross-check the exact fixed-step simulator on runs without stick and as the RK45
+baseline of the benchmark (seed 000_51bd42a042b0634d Sect. 3 integrates with Runge-Kutta).
+Memory laws and effects with state are not supported here.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from twin.errors import SimulationError
+from twin.physics.base import BitContext
+from twin.physics.model import Model
+from twin.rig import LumpedChain
+from twin.sim.linear import TORQUE, build_linear
+from twin.sim.simulator import Drive, SimResult, _Bit, _Hooks, _result, _steady_state
+
+
+def simulate_reference(
+    chain: LumpedChain,
+    model: Model,
+    drive: Drive,
+    *,
+    duration_s: float,
+    start: str = "steady",
+    method: str = "Radau",
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+    output_dt_s: float = 0.01,
+    regularization_rad_s: float = 0.01,
+) -> SimResult:
+    if model.law.state_size > 0 or any(e.state_size > 0 for e in model.effects):
+        raise SimulationError("the reference integrator supports memoryless laws and effects")
+    effects = tuple(e.bind(chain) for e in model.effects)
+    extra_cg = np.zeros(chain.n_nodes)
+    for e in effects:
+        cg = e.ground_damping_nms_rad(chain)
+        if cg is not None:
+            extra_cg = extra_cg + cg
+    lin = build_linear(chain, model.top_boundary, model.top_drive_pi(), extra_cg)
+    hooks = _Hooks.of(effects)
+    bit = _Bit(model, hooks)
+    z_eff = [e.initial_state() for e in effects]
+    radius, depth = chain.bit_radius_m, chain.bit_depth_m
+    eps = regularization_rad_s
+    n_out = round(duration_s / output_dt_s) + 1
+    t_out = np.linspace(0.0, duration_s, n_out)
+    u_out, wob_out = drive.sample(t_out, start)
+    ib = lin.bit_index
+
+    def inputs(t: float) -> tuple[float, float]:
+        u, w = drive.sample(np.array([t]), start)
+        return float(u[0]), float(w[0])
+
+    def tob(t: float, omega: float, wob: float) -> float:
+        ctx = bit.context(BitContext(t, omega, 0.0, wob, 0.0, depth, radius), z_eff)
+        return bit.kinetic(ctx, omega, (), z_eff) * math.tanh(abs(omega) / eps)
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        u, wob = inputs(t)
+        dx = lin.a @ x + lin.b_u * u + lin.b_tob * tob(t, float(x[ib]), wob)
+        if hooks.nodes:
+            omega_nodes = lin.omega_x @ x + lin.omega_u * u
+            f = sum(
+                (e.node_torques_nm(t, omega_nodes, z_eff[i]) for i, e in hooks.nodes),
+                start=np.zeros(chain.n_nodes),
+            )
+            dx += lin.b_nodes @ f
+        return dx
+
+    if start == "steady":
+        omega0 = float(u_out[0]) if lin.top_mode != TORQUE else 0.0
+        f0 = np.zeros(chain.n_nodes)
+        if hooks.nodes:
+            f0 = sum(
+                (
+                    e.node_torques_nm(0.0, np.full(chain.n_nodes, omega0), z_eff[i])
+                    for i, e in hooks.nodes
+                ),
+                start=np.zeros(chain.n_nodes),
+            )
+        x0 = _steady_state(chain, lin, extra_cg, omega0, tob(0.0, omega0, float(wob_out[0])), f0)
+    else:
+        x0 = np.zeros(lin.n_states)
+    sol = solve_ivp(rhs, (0.0, duration_s), x0, method=method, t_eval=t_out, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
+    xs = sol.y.T
+    tob_out = np.array(
+        [tob(t, float(x[ib]), w) for t, x, w in zip(t_out, xs, wob_out, strict=True)]
+    )
+    omega_bit = xs[:, ib]
+    phi = np.concatenate(
+        [[0.0], np.cumsum(0.5 * (omega_bit[1:] + omega_bit[:-1]) * np.diff(t_out))]
+    )
+    return _result(
+        chain,
+        lin,
+        t_out,
+        u_out,
+        np.arange(n_out),
+        xs,
+        tob_out,
+        wob_out,
+        np.abs(omega_bit) < eps,
+        phi,
+        output_dt_s,
+        extra_cg,
+        tuple(e.name for e in effects),
+    )

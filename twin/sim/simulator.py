@@ -1,0 +1,421 @@
+"""Fixed-step simulator of the lumped string, real-time capable and robust through stick.
+
+The linear string advances exactly (matrix exponential, ``twin.sim.linear``). The bit torque
+is found per step so that stick is held exactly: with the free prediction w_free of the bit
+speed at the end of the step and its sensitivity b to a constant bit torque (both exact),
+
+* at rest, the torque that keeps the bit at rest is T_hold = w_free / b; the bit stays stuck
+  while |T_hold| <= T_static (the law's breakaway torque, after effects);
+* while slipping, the kinetic torque is linearized about the current speed (slope s) and
+  taken implicitly with weight theta: T = T0 + theta s (w_new - w0), w_new = w_free - b T.
+  theta = 1/2 (trapezoidal, second order) while b s <= 2; on steeper slopes
+  theta = 1 - 1/(b s), the smallest weight whose amplification 1 - b s (1 - theta) /
+  (1 + theta b s) stays >= 0, so a stiff law (tanh near rest) cannot ring from step to
+  step. Slopes below -1/(2b) are clipped so the step stays solvable on steep weakening;
+* a slip that would carry the bit through zero ends in stick when |T_hold| <= T_static.
+
+Distributed (node) torques from effects are smooth by contract and are held over the step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.errors import SimulationError
+from twin.physics.base import BitContext, EffectBase, State
+from twin.physics.model import Model
+from twin.rig import LumpedChain
+from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
+from twin.units import RAD_S_PER_RPM
+
+STARTS = ("rest", "steady")
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Inputs of a run: top input (rad/s speed or N·m motor torque) and WOB (N) over time."""
+
+    srpm_rad_s: float | None = None
+    wob_const_n: float | None = None
+    ramp_s: float = 10.0
+    t_s: np.ndarray | None = None
+    top: np.ndarray | None = None
+    wob_n: np.ndarray | None = None
+
+    @classmethod
+    def constant(cls, srpm_rpm: float, wob_n: float, ramp_s: float = 10.0) -> Drive:
+        """Constant surface speed set point and WOB; from rest the top ramps up over ramp_s."""
+        if not math.isfinite(srpm_rpm):
+            raise SimulationError(f"surface speed must be finite, got {srpm_rpm!r} rpm")
+        if not (math.isfinite(wob_n) and wob_n >= 0):
+            raise SimulationError(f"WOB must be finite and >= 0 N, got {wob_n!r}")
+        if not ramp_s > 0:
+            raise SimulationError(f"ramp time must be > 0 s, got {ramp_s!r}")
+        return cls(srpm_rad_s=srpm_rpm * RAD_S_PER_RPM, wob_const_n=wob_n, ramp_s=ramp_s)
+
+    @classmethod
+    def series(cls, t_s: np.ndarray, top: np.ndarray, wob_n: np.ndarray) -> Drive:
+        """Sampled inputs, interpolated linearly (held at the ends)."""
+        t_s, top, wob_n = (np.asarray(a, dtype=float) for a in (t_s, top, wob_n))
+        if not (t_s.ndim == 1 and t_s.shape == top.shape == wob_n.shape and t_s.size >= 1):
+            raise SimulationError("drive series need 1-D arrays of one length")
+        if not np.all(np.isfinite(t_s)) or np.any(np.diff(t_s) <= 0):
+            raise SimulationError("drive time stamps must be finite and strictly increasing")
+        if not (np.all(np.isfinite(top)) and np.all(np.isfinite(wob_n))):
+            raise SimulationError("drive values must be finite")
+        return cls(t_s=t_s, top=top, wob_n=wob_n)
+
+    @property
+    def is_series(self) -> bool:
+        return self.t_s is not None
+
+    def sample(self, t_s: np.ndarray, start: str) -> tuple[np.ndarray, np.ndarray]:
+        if self.is_series:
+            return (
+                np.interp(t_s, self.t_s, self.top),  # type: ignore[arg-type]
+                np.interp(t_s, self.t_s, self.wob_n),  # type: ignore[arg-type]
+            )
+        ramp = np.clip(t_s / self.ramp_s, 0.0, 1.0) if start == "rest" else np.ones_like(t_s)
+        return self.srpm_rad_s * ramp, np.full_like(t_s, self.wob_const_n)  # type: ignore[operator]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Named output channels of a run, SI units, sampled at ``t_s``."""
+
+    t_s: np.ndarray
+    omega_top_rad_s: np.ndarray
+    omega_bit_rad_s: np.ndarray
+    surface_torque_nm: np.ndarray  # string torque at the top (torque sub)
+    motor_torque_nm: np.ndarray  # top-drive motor torque
+    tob_nm: np.ndarray  # torque on bit
+    downhole_torque_nm: np.ndarray  # string torque in the element above the bit (sub)
+    twist_rad: np.ndarray  # total twist top to bit
+    wob_n: np.ndarray  # WOB seen by the bit (after effects)
+    stick: np.ndarray  # bool: bit held at rest
+    phi_bit_rad: np.ndarray
+    effects_active: tuple[str, ...] = field(default=())
+
+    def channels(self) -> dict[str, np.ndarray]:
+        return {
+            name: getattr(self, name)
+            for name in (
+                "t_s",
+                "omega_top_rad_s",
+                "omega_bit_rad_s",
+                "surface_torque_nm",
+                "motor_torque_nm",
+                "tob_nm",
+                "downhole_torque_nm",
+                "twist_rad",
+                "wob_n",
+                "stick",
+                "phi_bit_rad",
+            )
+        }
+
+    def after(self, t0_s: float) -> SimResult:
+        """The part of the run from ``t0_s`` on."""
+        keep = self.t_s >= t0_s
+        values = {k: v[keep] for k, v in self.channels().items()}
+        return SimResult(**values, effects_active=self.effects_active)
+
+
+@dataclass(frozen=True)
+class _Hooks:
+    wob: tuple[tuple[int, EffectBase], ...]
+    static: tuple[tuple[int, EffectBase], ...]
+    kinetic: tuple[tuple[int, EffectBase], ...]
+    nodes: tuple[tuple[int, EffectBase], ...]
+    stateful: tuple[tuple[int, EffectBase], ...]
+
+    @classmethod
+    def of(cls, effects: tuple[EffectBase, ...]) -> _Hooks:
+        def having(hook: str) -> tuple[tuple[int, EffectBase], ...]:
+            return tuple((i, e) for i, e in enumerate(effects) if e.overrides(hook))
+
+        return cls(
+            wob=having("wob_n"),
+            static=having("static_torque_nm"),
+            kinetic=having("kinetic_torque_nm"),
+            nodes=having("node_torques_nm"),
+            stateful=tuple(
+                (i, e) for i, e in enumerate(effects) if e.state_size > 0 or e.overrides("advance")
+            ),
+        )
+
+
+class _Bit:
+    """Bit-rock torque of a model at one step: law and effects threaded in model order."""
+
+    def __init__(self, model: Model, hooks: _Hooks) -> None:
+        self.law = model.law
+        self.hooks = hooks
+
+    def context(self, ctx: BitContext, z_eff: list[State]) -> BitContext:
+        for i, e in self.hooks.wob:
+            wob = e.wob_n(ctx, z_eff[i])
+            ctx = BitContext(
+                ctx.t_s,
+                ctx.omega_rad_s,
+                ctx.alpha_rad_s2,
+                wob,
+                ctx.phi_rad,
+                ctx.depth_m,
+                ctx.radius_m,
+            )
+        return ctx
+
+    def static(self, ctx: BitContext, z_law: State, z_eff: list[State]) -> float:
+        ts = self.law.static_torque_nm(ctx, z_law)
+        for i, e in self.hooks.static:
+            ts = e.static_torque_nm(ctx, ts, z_eff[i])
+        return max(ts, 0.0)
+
+    def kinetic(self, ctx: BitContext, omega: float, z_law: State, z_eff: list[State]) -> float:
+        tk = self.law.kinetic_torque_nm(ctx, omega, z_law)
+        for i, e in self.hooks.kinetic:
+            tk = e.kinetic_torque_nm(ctx, omega, tk, z_eff[i])
+        return tk
+
+
+def _steady_state(
+    chain: LumpedChain,
+    lin: LinearString,
+    extra_cg: np.ndarray,
+    omega: float,
+    tob: float,
+    node_f: np.ndarray,
+) -> np.ndarray:
+    """State of steady rotation at ``omega``: pre-twist carries the torques below each element."""
+    n = chain.n_nodes
+    cg = np.asarray(chain.ground_damping_nms_rad) + extra_cg
+    resist = node_f + cg * omega
+    resist[-1] += tob
+    # torque carried by element e = resisting torque of all nodes below it
+    carried = np.cumsum(resist[::-1])[::-1][1:]
+    x = np.zeros(lin.n_states)
+    first = 0 if lin.top_mode in (TORQUE, PI) else 1
+    x[: n - first] = omega
+    x[lin.twist_index : lin.twist_index + n - 1] = carried / chain.stiffness_nm_rad
+    if lin.top_mode == PI:
+        _, ki = lin_pi_gains(lin)
+        x[lin.pi_index] = (carried[0] + resist[0]) / ki
+    return x
+
+
+def lin_pi_gains(lin: LinearString) -> tuple[float, float]:
+    ki = float(lin.motor_torque_x[lin.pi_index])
+    return lin.motor_torque_u, ki
+
+
+def simulate(
+    chain: LumpedChain,
+    model: Model,
+    drive: Drive,
+    *,
+    duration_s: float,
+    dt_s: float = 0.005,
+    start: str = "rest",
+    record_every: int = 1,
+) -> SimResult:
+    """Run ``model`` on ``chain`` under ``drive`` for ``duration_s`` with a fixed step."""
+    if start not in STARTS:
+        raise SimulationError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
+    if not (duration_s > 0 and math.isfinite(duration_s)):
+        raise SimulationError(f"duration must be > 0 s, got {duration_s!r}")
+    if record_every < 1:
+        raise SimulationError(f"record_every must be >= 1, got {record_every!r}")
+    effects = tuple(e.bind(chain) for e in model.effects)
+    n = chain.n_nodes
+    extra_cg = np.zeros(n)
+    for e in effects:
+        cg = e.ground_damping_nms_rad(chain)
+        if cg is not None:
+            extra_cg = extra_cg + cg
+    lin = build_linear(chain, model.top_boundary, model.top_drive_pi(), extra_cg)
+    if lin.top_mode == TORQUE and not drive.is_series:
+        raise SimulationError(
+            "top boundary measured_torque needs a motor-torque series (Drive.series)"
+        )
+    disc = discretize(lin, dt_s)
+    hooks = _Hooks.of(effects)
+    bit = _Bit(model, hooks)
+
+    n_steps = max(1, round(duration_s / dt_s))
+    t = np.arange(n_steps + 1) * dt_s
+    u, wob = drive.sample(t, start)
+    if np.any(wob < 0):
+        raise SimulationError(f"WOB must be >= 0 N, got {float(wob.min())!r}")
+
+    ib = lin.bit_index
+    b = -float(disc.g_tob[ib])
+    g_tob = disc.g_tob
+    ad = disc.ad
+    u_contrib = np.outer(u[:-1], disc.g_u0) + np.outer(np.diff(u), disc.g_u1)
+    omega_x = lin.omega_x
+    omega_u = lin.omega_u
+    g_nodes = disc.g_nodes
+    radius = chain.bit_radius_m
+    depth = chain.bit_depth_m
+    law = model.law
+    band = float(law.stick_band_rad_s)
+
+    z_law: State = law.initial_state()
+    z_eff: list[State] = [e.initial_state() for e in effects]
+
+    def node_torques(tk: float, x: np.ndarray, uk: float) -> np.ndarray:
+        omega_nodes = omega_x @ x + omega_u * uk
+        total = np.zeros(n)
+        for i, e in hooks.nodes:
+            total += e.node_torques_nm(tk, omega_nodes, z_eff[i])
+        return total
+
+    if start == "steady":
+        omega0 = float(u[0]) if lin.top_mode != TORQUE else 0.0
+        ctx0 = bit.context(BitContext(0.0, omega0, 0.0, float(wob[0]), 0.0, depth, radius), z_eff)
+        tob0 = bit.kinetic(ctx0, omega0, z_law, z_eff) if omega0 != 0.0 else 0.0
+        f0 = np.zeros(n)
+        if hooks.nodes:
+            f0 = sum(
+                (e.node_torques_nm(0.0, np.full(n, omega0), z_eff[i]) for i, e in hooks.nodes),
+                start=np.zeros(n),
+            )
+        x = _steady_state(chain, lin, extra_cg, omega0, tob0, f0)
+    else:
+        x = np.zeros(lin.n_states)
+        tob0 = 0.0
+
+    n_rec = n_steps // record_every + 1
+    xs = np.empty((n_rec, lin.n_states))
+    tob_rec = np.empty(n_rec)
+    wob_rec = np.empty(n_rec)
+    stick_rec = np.empty(n_rec, dtype=bool)
+    phi_rec = np.empty(n_rec)
+    xs[0] = x
+    tob_rec[0] = tob0
+    wob_rec[0] = wob[0]
+    omega = float(x[ib])
+    stuck = abs(omega) < band
+    stick_rec[0] = stuck
+    phi_rec[0] = 0.0
+    alpha = 0.0
+    phi = 0.0
+    has_nodes = bool(hooks.nodes)
+    stateful = hooks.stateful
+    law_has_state = law.state_size > 0
+
+    for k in range(n_steps):
+        tk = k * dt_s
+        xf = ad @ x
+        xf += u_contrib[k]
+        if has_nodes:
+            xf += g_nodes @ node_torques(tk, x, float(u[k]))
+        w_free = float(xf[ib])
+        ctx = bit.context(BitContext(tk, omega, alpha, float(wob[k]), phi, depth, radius), z_eff)
+        t_static = bit.static(ctx, z_law, z_eff)
+        t_hold = w_free / b
+        if stuck and abs(t_hold) <= t_static:
+            torque, w_new = t_hold, 0.0
+        else:
+            s = math.copysign(1.0, omega if not stuck else t_hold)
+            w0 = omega if not stuck else s * band
+            t0 = bit.kinetic(ctx, w0, z_law, z_eff)
+            h = max(1e-6, 1e-4 * abs(w0))
+            slope = max(-0.5 / b, (bit.kinetic(ctx, w0 + s * h, z_law, z_eff) - t0) * s / h)
+            bs = b * slope
+            theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
+            w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
+            torque = t0 + theta * slope * (w_new - w0)
+            if w_new * s <= 0.0:
+                if abs(t_hold) <= t_static:
+                    torque, w_new = t_hold, 0.0
+                else:
+                    torque = math.copysign(t_static, t_hold)
+                    w_new = w_free - b * torque
+        x = xf
+        x += g_tob * torque
+        x[ib] = w_new
+        stuck = w_new == 0.0
+        alpha = (w_new - omega) / dt_s
+        phi += 0.5 * (omega + w_new) * dt_s
+        if law_has_state or stateful:
+            ctx_new = BitContext(tk + dt_s, w_new, alpha, ctx.wob_n, phi, depth, radius)
+            if law_has_state:
+                z_law = law.advance(ctx, w_new, z_law, dt_s)
+            for i, e in stateful:
+                z_eff[i] = e.advance(ctx_new, w_new, z_eff[i], dt_s)
+        omega = w_new
+        if (k + 1) % record_every == 0:
+            r = (k + 1) // record_every
+            xs[r] = x
+            tob_rec[r] = torque
+            wob_rec[r] = ctx.wob_n
+            stick_rec[r] = stuck
+            phi_rec[r] = phi
+    if not np.all(np.isfinite(xs)):
+        raise SimulationError("simulation produced a non-finite state")
+    idx = np.arange(n_rec) * record_every
+    return _result(
+        chain,
+        lin,
+        t[idx],
+        u,
+        idx,
+        xs,
+        tob_rec,
+        wob_rec,
+        stick_rec,
+        phi_rec,
+        dt_s,
+        extra_cg,
+        tuple(e.name for e in effects),
+    )
+
+
+def _result(
+    chain: LumpedChain,
+    lin: LinearString,
+    t: np.ndarray,
+    u_all: np.ndarray,
+    idx: np.ndarray,
+    xs: np.ndarray,
+    tob: np.ndarray,
+    wob: np.ndarray,
+    stick: np.ndarray,
+    phi: np.ndarray,
+    dt_s: float,
+    extra_cg: np.ndarray,
+    effect_names: tuple[str, ...],
+) -> SimResult:
+    u = u_all[idx]
+    omega_nodes = xs @ lin.omega_x.T + np.outer(u, lin.omega_u)
+    c = chain.damping_matrix_nms_rad
+    k = chain.stiffness_nm_rad
+    tw = lin.twist_index
+    ne = chain.n_elements
+    surface = k[0] * xs[:, tw] + omega_nodes @ c[0]
+    downhole = k[-1] * xs[:, tw + ne - 1] - omega_nodes @ c[-1]
+    cg0 = float(chain.ground_damping_nms_rad[0] + extra_cg[0])
+    if lin.top_mode == KINEMATIC:
+        du = np.gradient(u_all, dt_s)[idx]
+        motor = chain.inertia_kg_m2[0] * du + surface + cg0 * u
+    else:
+        motor = xs @ lin.motor_torque_x + lin.motor_torque_u * u
+    return SimResult(
+        t_s=t,
+        omega_top_rad_s=omega_nodes[:, 0],
+        omega_bit_rad_s=omega_nodes[:, -1],
+        surface_torque_nm=surface,
+        motor_torque_nm=motor,
+        tob_nm=tob,
+        downhole_torque_nm=downhole,
+        twist_rad=xs[:, tw : tw + ne].sum(axis=1),
+        wob_n=wob,
+        stick=stick,
+        phi_bit_rad=phi,
+        effects_active=effect_names,
+    )
