@@ -162,12 +162,19 @@ class DiscreteString:
     g_nodes: np.ndarray
 
 
-def discretize(lin: LinearString, dt_s: float) -> DiscreteString:
+def discretize(lin: LinearString, dt_s: float, with_nodes: bool = True) -> DiscreteString:
+    """Exact discretization by one matrix exponential of the augmented system.
+
+    ``with_nodes=False`` skips the node-torque columns (no effect applies node torques),
+    which keeps the exponential small: it dominates the set-up cost of a run.
+    """
     if not dt_s > 0:
         raise SimulationError(f"time step must be > 0, got {dt_s!r}")
     n = lin.n_states
-    m = lin.n_nodes
-    b = np.column_stack([lin.b_u, lin.b_nodes])  # (n, 1 + N)
+    columns = [lin.b_u[:, None], lin.b_tob[:, None]]
+    if with_nodes:
+        columns.append(lin.b_nodes)
+    b = np.hstack(columns)
     nb = b.shape[1]
     z = np.zeros((n + nb + 1, n + nb + 1))
     z[:n, :n] = lin.a * dt_s
@@ -176,15 +183,13 @@ def discretize(lin: LinearString, dt_s: float) -> DiscreteString:
     f = scipy.linalg.expm(z)
     ad = f[:n, :n]
     g0 = f[:n, n : n + nb]
-    g1 = f[:n, n + nb]
     if not np.all(np.isfinite(ad)):
         raise SimulationError("matrix exponential of the string is not finite")
-    g_nodes = g0[:, 1 : 1 + m]
     return DiscreteString(
         dt_s=dt_s,
         ad=ad,
         g_u0=g0[:, 0].copy(),
-        g_u1=g1.copy(),
-        g_tob=g_nodes[:, m - 1].copy(),
-        g_nodes=g_nodes.copy(),
+        g_u1=f[:n, n + nb].copy(),
+        g_tob=g0[:, 1].copy(),
+        g_nodes=g0[:, 2:].copy() if with_nodes else np.zeros((n, 0)),
     )

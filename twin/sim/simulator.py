@@ -241,8 +241,8 @@ def simulate(
         raise SimulationError(
             "top boundary measured_torque needs a motor-torque series (Drive.series)"
         )
-    disc = discretize(lin, dt_s)
     hooks = _Hooks.of(effects)
+    disc = discretize(lin, dt_s, with_nodes=bool(hooks.nodes))
     bit = _Bit(model, hooks)
 
     n_steps = max(1, round(duration_s / dt_s))
