@@ -1,6 +1,6 @@
 """Effects: self-contained physical additions to a model, one module each, registered in
 ``EFFECTS``. Plug-ins from other distributions join through the ``twin.effects`` entry point
-group (see README, "Writing an effect plug-in")."""
+group (see examples/effect_plugin/README.md)."""
 
 from __future__ import annotations
 

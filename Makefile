@@ -1,0 +1,32 @@
+# Two entry points on a fresh machine: `make demo` (the main job) and `make test`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+OUT ?= out
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test,scale]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	mkdir -p $(OUT)
+	$(VENV)/bin/twin simulate twin/data/rigs/field-5200m.yaml \
+	  --model twin/data/models/field-model1.yaml --srpm 120 --wob 244.2e3 --duration 60 \
+	  --start rest --plot $(OUT)/field-stick-slip.png
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint
+	$(VENV)/bin/pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/twin bench --json
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache

@@ -1,0 +1,39 @@
+"""Lobed bottom-hole profile: WOB (and with it TOB) modulated with the bit angle."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin.physics.base import EFFECTS, BitContext, EffectBase, State
+
+
+@EFFECTS.register("bit_lobes")
+@dataclass(frozen=True, slots=True)
+class BitLobes(EffectBase):
+    """WOB = WOB_0 * (1 + a * sin(n * phi_bit + phase_rad)).
+
+    Yigit and Christoforou's bit-rock forces, seed 002_09bf9b4a8236ce8f Eq. (26)-(28):
+    WOB = F_0 + F_f sin(n phi) and TOB = (T_0 + T_f sin(n phi)) f(w), where n is the bit
+    factor (three lobes for a tricone bit) and phi the bit angle; the lobes come from the
+    sinusoidal bottom-hole surface s = s_0 sin(n phi) of Eq. (20)/(46) and of seed
+    004_54ebcbd05eef0e09 Eq. (2). Here a = F_f / F_0; the torque follows through the bit-rock
+    law, which scales with WOB, so T_f / T_0 = a as well.
+    """
+
+    n: int = 3
+    a: float = 0.1
+    phase_rad: float = 0.0
+
+    INVALID = ({"n": 0}, {"n": 2.5}, {"a": -0.1}, {"a": 1.0})
+
+    def check(self) -> list[tuple[str, object, str]]:
+        bad: list[tuple[str, object, str]] = []
+        if not (float(self.n).is_integer() and self.n >= 1):
+            bad.append(("n", self.n, "must be a whole number of lobes >= 1"))
+        if not 0.0 <= self.a < 1.0:
+            bad.append(("a", self.a, "must be in [0, 1) so that WOB stays positive"))
+        return bad
+
+    def wob_n(self, ctx: BitContext, z: State) -> float:
+        return ctx.wob_n * (1.0 + self.a * math.sin(self.n * ctx.phi_rad + self.phase_rad))

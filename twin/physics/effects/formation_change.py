@@ -1,0 +1,47 @@
+"""A change of formation under the bit: bit-rock torque scaled from a time and depth on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from twin.physics.base import EFFECTS, BitContext, EffectBase, State, non_negative, positive
+
+
+@EFFECTS.register("formation_change")
+@dataclass(frozen=True, slots=True)
+class FormationChange(EffectBase):
+    """T_static and T_kinetic *= 1 + (mu_scale - 1) * r(t, d)
+
+    r = smoothstep((t_now - t) / transition_s) once the bit is at or below depth_m, else 0
+    (a step at t when transition_s = 0; smoothstep(x) = 3x^2 - 2x^3 on [0, 1]).
+
+    Seed 004_54ebcbd05eef0e09 Sect. 4 drills Hackensack Siltstone for the first 40 s and
+    Pierre Shale I afterwards (Table C2): the harder rock raises the torque and lowers the
+    mean bit speed. A change in depth is triggered with t = 0 and depth_m at the boundary
+    (the bit depth of the context); a change in time with depth_m = 0.
+    """
+
+    t: float = 40.0  # s, change time
+    mu_scale: float = 1.5
+    depth_m: float = 0.0
+    transition_s: float = 0.5
+
+    INVALID = ({"mu_scale": 0.0}, {"t": -1.0}, {"depth_m": -5.0}, {"transition_s": -0.1})
+
+    def check(self) -> list[tuple[str, object, str]]:
+        return positive(self, "mu_scale") + non_negative(self, "t", "depth_m", "transition_s")
+
+    def scale(self, ctx: BitContext) -> float:
+        """Factor on the bit-rock torque in context ``ctx``."""
+        if ctx.depth_m < self.depth_m or ctx.t_s < self.t:
+            return 1.0
+        x = 1.0 if self.transition_s == 0.0 else min(1.0, (ctx.t_s - self.t) / self.transition_s)
+        return 1.0 + (self.mu_scale - 1.0) * x * x * (3.0 - 2.0 * x)
+
+    def static_torque_nm(self, ctx: BitContext, static_nm: float, z: State) -> float:
+        return static_nm * self.scale(ctx)
+
+    def kinetic_torque_nm(
+        self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
+    ) -> float:
+        return kinetic_nm * self.scale(ctx)

@@ -1,0 +1,65 @@
+"""Acceleration-dependent torque on bit: different branches when speeding up and slowing down."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from twin.physics.base import EFFECTS, BitContext, EffectBase, State, positive, sign
+
+
+@EFFECTS.register("hysteresis")
+@dataclass(frozen=True, slots=True)
+class Hysteresis(EffectBase):
+    """Hysteretic bit torque of Real et al. (2018), seed 002_09bf9b4a8236ce8f Eq. (44)-(45):
+
+    T_kinetic *= 1 + H,   H = beta1 * tanh(beta2 * a) * sign(w)
+
+    with a the bit acceleration (rad/s^2). The torque is higher while the bit speeds up than
+    while it slows down at the same speed, which opens the hysteresis loops seen in the
+    TOB-speed plane of the UFRJ rig (the data set of Real et al.). beta1 in [0, 1) keeps the
+    torque resisting; beta2 (s^2/rad) sets how sharply the branch switches. The static torque
+    is unchanged.
+
+    A torque that follows the acceleration acts like an added inertia of up to beta1 * beta2
+    * |T|, often many times the bit node's, so an acceleration taken from the previous step
+    would flip the branch every step. Here a is the bit acceleration low-passed over tau_s,
+    the state z = (a_f,): a_f follows the acceleration of each step (ctx.alpha_rad_s2 in
+    ``advance``, exact first-order filter), and the torque of a step uses
+    a = a_f + (w - w_start) / tau_s, the filter's value at the end of the step. That slope in
+    the bit speed lets the simulator treat the term semi-implicitly, which keeps it smooth
+    whatever that added inertia; only switches far sharper than the filter (beta2 * tau_s
+    well above 0.1 s^3/rad) still flip now and then at the top of a slip.
+    """
+
+    state_size: ClassVar[int] = 1
+
+    beta1: float = 0.2
+    beta2: float = 1.0
+    tau_s: float = 0.02
+
+    INVALID = ({"beta1": -0.1}, {"beta1": 1.0}, {"beta2": 0.0}, {"beta2": -2.0}, {"tau_s": 0.0})
+
+    def check(self) -> list[tuple[str, object, str]]:
+        bad = positive(self, "beta2", "tau_s")
+        if not 0.0 <= self.beta1 < 1.0:
+            bad.append(("beta1", self.beta1, "must be in [0, 1)"))
+        return bad
+
+    def initial_state(self) -> State:
+        return (0.0,)
+
+    def acceleration_rad_s2(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
+        """Filtered acceleration at the end of a step from ``ctx`` that ends at ``omega_rad_s``."""
+        return z[0] + (omega_rad_s - ctx.omega_rad_s) / self.tau_s
+
+    def kinetic_torque_nm(
+        self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
+    ) -> float:
+        a = self.acceleration_rad_s2(ctx, omega_rad_s, z)
+        return kinetic_nm * (1.0 + self.beta1 * math.tanh(self.beta2 * a) * sign(omega_rad_s))
+
+    def advance(self, ctx: BitContext, omega_new_rad_s: float, z: State, dt_s: float) -> State:
+        keep = math.exp(-dt_s / self.tau_s)
+        return (ctx.alpha_rad_s2 + (z[0] - ctx.alpha_rad_s2) * keep,)

@@ -1,0 +1,56 @@
+"""Velocity weakening at the bit (Stribeck curve)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from twin.physics.base import (
+    EFFECTS,
+    BitContext,
+    EffectBase,
+    State,
+    non_negative,
+    positive,
+    sign,
+)
+
+
+@EFFECTS.register("stribeck")
+@dataclass(frozen=True, slots=True)
+class Stribeck(EffectBase):
+    """Extra bit friction that decays with speed, on top of any law.
+
+    T_static  += delta_mu * WOB * R_b
+    T_kinetic += delta_mu * WOB * R_b * exp(-|w| / omega_s) * sign(w)
+
+    This is the Stribeck curve F = (F_C + (F_S - F_C) g(v)) sgn(v), g(v) = exp(-|v|/v_s) of
+    seed 003_9ed0fe971ef462ea Eq. (4-3)/(4-4) and the "Karnopp's model with an exponential
+    decaying friction term" of seed 001_f77267d81116d73d (mu_b = mu_cb + (mu_sb - mu_cb)
+    exp(-gamma_b |w|)), with the law's own torque as the Coulomb part. Only the excess
+    delta_mu = mu_s - mu_k and the Stribeck speed omega_s (rad/s) are parameters: the law
+    already carries the Coulomb level.
+    """
+
+    delta_mu: float = 0.2
+    omega_s: float = 1.0
+
+    INVALID = ({"delta_mu": -0.1}, {"delta_mu": 1.5}, {"omega_s": 0.0}, {"omega_s": -1.0})
+
+    def check(self) -> list[tuple[str, object, str]]:
+        bad = non_negative(self, "delta_mu") + positive(self, "omega_s")
+        if self.delta_mu >= 1.0:
+            bad.append(("delta_mu", self.delta_mu, "must be < 1 (a friction coefficient)"))
+        return bad
+
+    def _peak_nm(self, ctx: BitContext) -> float:
+        return self.delta_mu * ctx.wob_n * ctx.radius_m
+
+    def static_torque_nm(self, ctx: BitContext, static_nm: float, z: State) -> float:
+        return static_nm + self._peak_nm(ctx)
+
+    def kinetic_torque_nm(
+        self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
+    ) -> float:
+        decay = math.exp(-abs(omega_rad_s) / self.omega_s)
+        return kinetic_nm + self._peak_nm(ctx) * decay * sign(omega_rad_s)
