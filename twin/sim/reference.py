@@ -18,8 +18,7 @@ from twin.errors import SimulationError
 from twin.physics.base import BitContext
 from twin.physics.model import Model
 from twin.rig import LumpedChain
-from twin.sim.linear import TORQUE, build_linear
-from twin.sim.simulator import Drive, SimResult, _Bit, _Hooks, _result, _steady_state
+from twin.sim.simulator import Drive, SimResult, Stepper, _result
 
 
 def simulate_reference(
@@ -37,15 +36,10 @@ def simulate_reference(
 ) -> SimResult:
     if model.law.state_size > 0 or any(e.state_size > 0 for e in model.effects):
         raise SimulationError("the reference integrator supports memoryless laws and effects")
-    effects = tuple(e.bind(chain) for e in model.effects)
-    extra_cg = np.zeros(chain.n_nodes)
-    for e in effects:
-        cg = e.ground_damping_nms_rad(chain)
-        if cg is not None:
-            extra_cg = extra_cg + cg
-    lin = build_linear(chain, model.top_boundary, model.top_drive_pi(), extra_cg)
-    hooks = _Hooks.of(effects)
-    bit = _Bit(model, hooks)
+    # the stepper is built for its linear system, hooks and steady start, never stepped
+    stepper = Stepper(chain, model, output_dt_s)
+    lin, hooks, bit, effects = stepper.lin, stepper.hooks, stepper.bit, stepper.effects
+    extra_cg = stepper.extra_cg
     z_eff = [e.initial_state() for e in effects]
     radius, depth = chain.bit_radius_m, chain.bit_depth_m
     eps = regularization_rad_s
@@ -75,17 +69,7 @@ def simulate_reference(
         return dx
 
     if start == "steady":
-        omega0 = float(u_out[0]) if lin.top_mode != TORQUE else 0.0
-        f0 = np.zeros(chain.n_nodes)
-        if hooks.nodes:
-            f0 = sum(
-                (
-                    e.node_torques_nm(0.0, np.full(chain.n_nodes, omega0), z_eff[i])
-                    for i, e in hooks.nodes
-                ),
-                start=np.zeros(chain.n_nodes),
-            )
-        x0 = _steady_state(chain, lin, extra_cg, omega0, tob(0.0, omega0, float(wob_out[0])), f0)
+        x0 = stepper.steady_state(float(u_out[0]), float(wob_out[0]))[0].x
     else:
         x0 = np.zeros(lin.n_states)
     sol = solve_ivp(rhs, (0.0, duration_s), x0, method=method, t_eval=t_out, rtol=rtol, atol=atol)

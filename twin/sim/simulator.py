@@ -182,34 +182,159 @@ class _Bit:
         return tk
 
 
-def _steady_state(
-    chain: LumpedChain,
-    lin: LinearString,
-    extra_cg: np.ndarray,
-    omega: float,
-    tob: float,
-    node_f: np.ndarray,
-) -> np.ndarray:
-    """State of steady rotation at ``omega``: pre-twist carries the torques below each element."""
-    n = chain.n_nodes
-    cg = np.asarray(chain.ground_damping_nms_rad) + extra_cg
-    resist = node_f + cg * omega
-    resist[-1] += tob
-    # torque carried by element e = resisting torque of all nodes below it
-    carried = np.cumsum(resist[::-1])[::-1][1:]
-    x = np.zeros(lin.n_states)
-    first = 0 if lin.top_mode in (TORQUE, PI) else 1
-    x[: n - first] = omega
-    x[lin.twist_index : lin.twist_index + n - 1] = carried / chain.stiffness_nm_rad
-    if lin.top_mode == PI:
-        _, ki = lin_pi_gains(lin)
-        x[lin.pi_index] = (carried[0] + resist[0]) / ki
-    return x
+@dataclass(frozen=True, slots=True)
+class StepState:
+    """Everything that evolves in a run, explicit: linear state and bit/effect memory."""
+
+    x: np.ndarray  # linear state (dynamic node speeds, element twists, PI integral)
+    omega_bit_rad_s: float
+    alpha_rad_s2: float
+    phi_bit_rad: float
+    stuck: bool
+    z_law: State
+    z_eff: tuple[State, ...]
 
 
-def lin_pi_gains(lin: LinearString) -> tuple[float, float]:
-    ki = float(lin.motor_torque_x[lin.pi_index])
-    return lin.motor_torque_u, ki
+@dataclass(frozen=True, slots=True)
+class StepOutput:
+    tob_nm: float  # bit torque held over the step
+    wob_n: float  # WOB the bit saw (after effects)
+
+
+class Stepper:
+    """One model on one rig at a fixed step: ``step(state, inputs) -> (state, output)``.
+
+    The object is built once (it discretizes the string) and never changes; all that
+    evolves is in the ``StepState`` it is handed, so callers such as a filter can propagate
+    many states through the same stepper.
+    """
+
+    def __init__(self, chain: LumpedChain, model: Model, dt_s: float) -> None:
+        self.chain = chain
+        self.model = model
+        self.dt_s = dt_s
+        self.effects = tuple(e.bind(chain) for e in model.effects)
+        extra_cg = np.zeros(chain.n_nodes)
+        for e in self.effects:
+            cg = e.ground_damping_nms_rad(chain)
+            if cg is not None:
+                extra_cg = extra_cg + cg
+        self.extra_cg = extra_cg
+        self.lin = build_linear(chain, model.top_boundary, model.top_drive_pi(), extra_cg)
+        self.hooks = _Hooks.of(self.effects)
+        self.bit = _Bit(model, self.hooks)
+        self.disc = discretize(self.lin, dt_s, with_nodes=bool(self.hooks.nodes))
+        self._b = -float(self.disc.g_tob[self.lin.bit_index])
+        self._band = float(model.law.stick_band_rad_s)
+        self._stateful = bool(self.hooks.stateful) or model.law.state_size > 0
+
+    def node_torques(
+        self, t_s: float, x: np.ndarray, u: float, z_eff: tuple[State, ...]
+    ) -> np.ndarray:
+        omega_nodes = self.lin.omega_x @ x + self.lin.omega_u * u
+        total = np.zeros(self.chain.n_nodes)
+        for i, e in self.hooks.nodes:
+            total += e.node_torques_nm(t_s, omega_nodes, z_eff[i])
+        return total
+
+    def rest_state(self) -> StepState:
+        z_eff = tuple(e.initial_state() for e in self.effects)
+        return StepState(
+            np.zeros(self.lin.n_states), 0.0, 0.0, 0.0, True, self.model.law.initial_state(), z_eff
+        )
+
+    def steady_state(self, top: float, wob_n: float) -> tuple[StepState, float]:
+        """Steady rotation at speed ``top`` and its torque on bit: the pre-twist carries the
+        torques below each element (for a torque-driven top, steady rest)."""
+        rest = self.rest_state()
+        omega = float(top) if self.lin.top_mode != TORQUE else 0.0
+        ctx = self.bit.context(
+            BitContext(
+                0.0, omega, 0.0, wob_n, 0.0, self.chain.bit_depth_m, self.chain.bit_radius_m
+            ),
+            rest.z_eff,
+        )
+        tob = self.bit.kinetic(ctx, omega, rest.z_law, rest.z_eff) if omega != 0.0 else 0.0
+        n = self.chain.n_nodes
+        resist = np.zeros(n)
+        for i, e in self.hooks.nodes:
+            resist += e.node_torques_nm(0.0, np.full(n, omega), rest.z_eff[i])
+        resist += (np.asarray(self.chain.ground_damping_nms_rad) + self.extra_cg) * omega
+        resist[-1] += tob
+        # torque carried by element e = resisting torque of all nodes below it
+        carried = np.cumsum(resist[::-1])[::-1][1:]
+        x = np.zeros(self.lin.n_states)
+        first = 0 if self.lin.top_mode in (TORQUE, PI) else 1
+        x[: n - first] = omega
+        tw = self.lin.twist_index
+        x[tw : tw + n - 1] = carried / self.chain.stiffness_nm_rad
+        if self.lin.top_mode == PI:
+            ki = float(self.lin.motor_torque_x[self.lin.pi_index])
+            x[self.lin.pi_index] = (carried[0] + resist[0]) / ki
+        return StepState(x, omega, 0.0, 0.0, omega == 0.0, rest.z_law, rest.z_eff), tob
+
+    def step(
+        self, s: StepState, t_s: float, u0: float, u1: float, wob_n: float
+    ) -> tuple[StepState, StepOutput]:
+        """Advance one step from ``t_s``: top input ramps from u0 to u1, WOB held."""
+        disc, lin, bit, b = self.disc, self.lin, self.bit, self._b
+        dt = self.dt_s
+        x = disc.ad @ s.x
+        x += disc.g_u0 * u0
+        x += disc.g_u1 * (u1 - u0)
+        if self.hooks.nodes:
+            x += disc.g_nodes @ self.node_torques(t_s, s.x, u0, s.z_eff)
+        ib = lin.bit_index
+        w_free = float(x[ib])
+        omega = s.omega_bit_rad_s
+        z_law, z_eff = s.z_law, s.z_eff
+        ctx = bit.context(
+            BitContext(
+                t_s,
+                omega,
+                s.alpha_rad_s2,
+                wob_n,
+                s.phi_bit_rad,
+                self.chain.bit_depth_m,
+                self.chain.bit_radius_m,
+            ),
+            z_eff,
+        )
+        t_static = bit.static(ctx, z_law, z_eff)
+        t_hold = w_free / b
+        if s.stuck and abs(t_hold) <= t_static:
+            torque, w_new = t_hold, 0.0
+        else:
+            sgn = math.copysign(1.0, omega if not s.stuck else t_hold)
+            w0 = omega if not s.stuck else sgn * self._band
+            t0 = bit.kinetic(ctx, w0, z_law, z_eff)
+            h = max(1e-6, 1e-4 * abs(w0))
+            slope = max(-0.5 / b, (bit.kinetic(ctx, w0 + sgn * h, z_law, z_eff) - t0) * sgn / h)
+            bs = b * slope
+            theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
+            w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
+            torque = t0 + theta * slope * (w_new - w0)
+            if w_new * sgn <= 0.0:
+                if abs(t_hold) <= t_static:
+                    torque, w_new = t_hold, 0.0
+                else:
+                    torque = math.copysign(t_static, t_hold)
+                    w_new = w_free - b * torque
+        x += disc.g_tob * torque
+        x[ib] = w_new
+        alpha = (w_new - omega) / dt
+        phi = s.phi_bit_rad + 0.5 * (omega + w_new) * dt
+        if self._stateful:
+            ctx_end = BitContext(t_s + dt, w_new, alpha, ctx.wob_n, phi, ctx.depth_m, ctx.radius_m)
+            if self.model.law.state_size > 0:
+                z_law = self.model.law.advance(ctx, w_new, z_law, dt)
+            if self.hooks.stateful:
+                eff = list(z_eff)
+                for i, e in self.hooks.stateful:
+                    eff[i] = e.advance(ctx_end, w_new, eff[i], dt)
+                z_eff = tuple(eff)
+        state = StepState(x, w_new, alpha, phi, w_new == 0.0, z_law, z_eff)
+        return state, StepOutput(torque, ctx.wob_n)
 
 
 def simulate(
@@ -229,139 +354,52 @@ def simulate(
         raise SimulationError(f"duration must be > 0 s, got {duration_s!r}")
     if record_every < 1:
         raise SimulationError(f"record_every must be >= 1, got {record_every!r}")
-    effects = tuple(e.bind(chain) for e in model.effects)
-    n = chain.n_nodes
-    extra_cg = np.zeros(n)
-    for e in effects:
-        cg = e.ground_damping_nms_rad(chain)
-        if cg is not None:
-            extra_cg = extra_cg + cg
-    lin = build_linear(chain, model.top_boundary, model.top_drive_pi(), extra_cg)
-    if lin.top_mode == TORQUE and not drive.is_series:
+    stepper = Stepper(chain, model, dt_s)
+    if stepper.lin.top_mode == TORQUE and not drive.is_series:
         raise SimulationError(
             "top boundary measured_torque needs a motor-torque series (Drive.series)"
         )
-    hooks = _Hooks.of(effects)
-    disc = discretize(lin, dt_s, with_nodes=bool(hooks.nodes))
-    bit = _Bit(model, hooks)
-
     n_steps = max(1, round(duration_s / dt_s))
     t = np.arange(n_steps + 1) * dt_s
     u, wob = drive.sample(t, start)
     if np.any(wob < 0):
         raise SimulationError(f"WOB must be >= 0 N, got {float(wob.min())!r}")
-
-    ib = lin.bit_index
-    b = -float(disc.g_tob[ib])
-    g_tob = disc.g_tob
-    ad = disc.ad
-    u_contrib = np.outer(u[:-1], disc.g_u0) + np.outer(np.diff(u), disc.g_u1)
-    omega_x = lin.omega_x
-    omega_u = lin.omega_u
-    g_nodes = disc.g_nodes
-    radius = chain.bit_radius_m
-    depth = chain.bit_depth_m
-    law = model.law
-    band = float(law.stick_band_rad_s)
-
-    z_law: State = law.initial_state()
-    z_eff: list[State] = [e.initial_state() for e in effects]
-
-    def node_torques(tk: float, x: np.ndarray, uk: float) -> np.ndarray:
-        omega_nodes = omega_x @ x + omega_u * uk
-        total = np.zeros(n)
-        for i, e in hooks.nodes:
-            total += e.node_torques_nm(tk, omega_nodes, z_eff[i])
-        return total
-
     if start == "steady":
-        omega0 = float(u[0]) if lin.top_mode != TORQUE else 0.0
-        ctx0 = bit.context(BitContext(0.0, omega0, 0.0, float(wob[0]), 0.0, depth, radius), z_eff)
-        tob0 = bit.kinetic(ctx0, omega0, z_law, z_eff) if omega0 != 0.0 else 0.0
-        f0 = np.zeros(n)
-        if hooks.nodes:
-            f0 = sum(
-                (e.node_torques_nm(0.0, np.full(n, omega0), z_eff[i]) for i, e in hooks.nodes),
-                start=np.zeros(n),
-            )
-        x = _steady_state(chain, lin, extra_cg, omega0, tob0, f0)
+        state, tob0 = stepper.steady_state(float(u[0]), float(wob[0]))
     else:
-        x = np.zeros(lin.n_states)
-        tob0 = 0.0
+        state, tob0 = stepper.rest_state(), 0.0
 
     n_rec = n_steps // record_every + 1
-    xs = np.empty((n_rec, lin.n_states))
+    xs = np.empty((n_rec, stepper.lin.n_states))
     tob_rec = np.empty(n_rec)
     wob_rec = np.empty(n_rec)
     stick_rec = np.empty(n_rec, dtype=bool)
     phi_rec = np.empty(n_rec)
-    xs[0] = x
-    tob_rec[0] = tob0
-    wob_rec[0] = wob[0]
-    omega = float(x[ib])
-    stuck = abs(omega) < band
-    stick_rec[0] = stuck
-    phi_rec[0] = 0.0
-    alpha = 0.0
-    phi = 0.0
-    has_nodes = bool(hooks.nodes)
-    stateful = hooks.stateful
-    law_has_state = law.state_size > 0
-
+    xs[0], tob_rec[0], wob_rec[0], stick_rec[0], phi_rec[0] = (
+        state.x,
+        tob0,
+        wob[0],
+        state.stuck,
+        0.0,
+    )
+    step = stepper.step
+    u_list = u.tolist()
+    wob_list = wob.tolist()
     for k in range(n_steps):
-        tk = k * dt_s
-        xf = ad @ x
-        xf += u_contrib[k]
-        if has_nodes:
-            xf += g_nodes @ node_torques(tk, x, float(u[k]))
-        w_free = float(xf[ib])
-        ctx = bit.context(BitContext(tk, omega, alpha, float(wob[k]), phi, depth, radius), z_eff)
-        t_static = bit.static(ctx, z_law, z_eff)
-        t_hold = w_free / b
-        if stuck and abs(t_hold) <= t_static:
-            torque, w_new = t_hold, 0.0
-        else:
-            s = math.copysign(1.0, omega if not stuck else t_hold)
-            w0 = omega if not stuck else s * band
-            t0 = bit.kinetic(ctx, w0, z_law, z_eff)
-            h = max(1e-6, 1e-4 * abs(w0))
-            slope = max(-0.5 / b, (bit.kinetic(ctx, w0 + s * h, z_law, z_eff) - t0) * s / h)
-            bs = b * slope
-            theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
-            w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
-            torque = t0 + theta * slope * (w_new - w0)
-            if w_new * s <= 0.0:
-                if abs(t_hold) <= t_static:
-                    torque, w_new = t_hold, 0.0
-                else:
-                    torque = math.copysign(t_static, t_hold)
-                    w_new = w_free - b * torque
-        x = xf
-        x += g_tob * torque
-        x[ib] = w_new
-        stuck = w_new == 0.0
-        alpha = (w_new - omega) / dt_s
-        phi += 0.5 * (omega + w_new) * dt_s
-        if law_has_state or stateful:
-            ctx_new = BitContext(tk + dt_s, w_new, alpha, ctx.wob_n, phi, depth, radius)
-            if law_has_state:
-                z_law = law.advance(ctx, w_new, z_law, dt_s)
-            for i, e in stateful:
-                z_eff[i] = e.advance(ctx_new, w_new, z_eff[i], dt_s)
-        omega = w_new
+        state, out = step(state, k * dt_s, u_list[k], u_list[k + 1], wob_list[k])
         if (k + 1) % record_every == 0:
             r = (k + 1) // record_every
-            xs[r] = x
-            tob_rec[r] = torque
-            wob_rec[r] = ctx.wob_n
-            stick_rec[r] = stuck
-            phi_rec[r] = phi
+            xs[r] = state.x
+            tob_rec[r] = out.tob_nm
+            wob_rec[r] = out.wob_n
+            stick_rec[r] = state.stuck
+            phi_rec[r] = state.phi_bit_rad
     if not np.all(np.isfinite(xs)):
         raise SimulationError("simulation produced a non-finite state")
     idx = np.arange(n_rec) * record_every
     return _result(
         chain,
-        lin,
+        stepper.lin,
         t[idx],
         u,
         idx,
@@ -371,8 +409,8 @@ def simulate(
         stick_rec,
         phi_rec,
         dt_s,
-        extra_cg,
-        tuple(e.name for e in effects),
+        stepper.extra_cg,
+        tuple(e.name for e in stepper.effects),
     )
 
 
