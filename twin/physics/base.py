@@ -15,6 +15,7 @@ tuple ``z`` of floats threaded through ``advance``.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
@@ -139,8 +140,10 @@ class ParamsMixin:
         names = cls.param_names()
         unknown = sorted(set(params) - set(names))
         if unknown:
+            close = {u: difflib.get_close_matches(u, names, n=1, cutoff=0.5) for u in unknown}
+            hints = [f"{u} (did you mean {c[0]}?)" if c else u for u, c in close.items()]
             raise ParameterError(
-                f"{cls.name}: unknown parameter(s) {', '.join(unknown)}; "  # type: ignore[attr-defined]
+                f"{cls.name}: unknown parameter(s) {', '.join(hints)}; "  # type: ignore[attr-defined]
                 f"it takes {', '.join(names) or 'none'}"
             )
         return cls(**params)
