@@ -7,6 +7,7 @@ import pytest
 
 from twin.data import model_path, rig_path
 from twin.errors import SimulationError
+from twin.physics.base import EFFECTS
 from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig, parse_rig
 from twin.sim.reference import simulate_reference
@@ -32,7 +33,20 @@ def stepped_drive() -> Drive:
     )
 
 
-@pytest.mark.parametrize("model", [MODEL1, MODEL2], ids=["field_piecewise", "tanh"])
+PI_MODEL = MODEL2.with_effect(EFFECTS.get("topdrive_control")(kp=20000.0, ki=2000.0))
+DAMPED = MODEL1.with_effect(EFFECTS.get("mud_damping")(c_per_m=0.05))
+WALL = MODEL1.with_effect(
+    EFFECTS.get("borehole_friction")(
+        mu=0.2, side_force_n_per_m=100.0, depth_top_m=1000.0, depth_bottom_m=4000.0
+    )
+)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [MODEL1, MODEL2, PI_MODEL, DAMPED, WALL],
+    ids=["field_piecewise", "tanh", "pi", "mud", "wall"],
+)
 def test_matches_radau_reference_without_stick(model) -> None:
     drive = stepped_drive()
     ours = simulate(
