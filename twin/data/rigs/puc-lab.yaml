@@ -5,8 +5,7 @@
 # together with the brake friction of the truth model: k = 0.1593 N m/rad,
 # c = 0.0012 N m s/rad, c_d = 0.0033 N m s/rad (disc), c_m = 0.0175 N m s/rad (motor)
 # (Table 5.1's experimental k = 0.3482, d = 0.0022 is the static identification).
-# The motor node also carries the back-EMF damping of the DC motor,
-# eta^2 K_T K_E / R = 64 * 0.126 * 0.0602 / 0.33 = 1.471 N m s/rad (Table 2.2, Eq. 4-11).
+# The motor's back-EMF is part of its speed loop (see puc-lab-model.yaml).
 # The brake pin acts at distance a from the disc centre (Eq. 4-10); a is not given, the
 # disc radius 91 mm is used, so the "bit" diameter is 0.182 m.
 name: puc-lab
@@ -14,5 +13,5 @@ lumped:
   inertias: [0.0234, 0.0149]
   stiffness: [0.1593]
   damping: [0.0012]
-  ground_damping: [1.4885, 0.0033]
+  ground_damping: [0.0175, 0.0033]
 bit: {diameter: 0.182}

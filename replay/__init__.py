@@ -1,0 +1,33 @@
+"""Data plane of the twin: message schemas and topics, validating codec, MCAP logs, importers,
+the lab and field log generator, and replay/recording over Zenoh.
+
+The contract (topics, fields, units, key expressions) is in ``replay.topics`` and the JSON
+Schemas of ``schemas/``; ``docs/data-plane.md`` documents it.
+"""
+
+from __future__ import annotations
+
+from twin.errors import TwinError
+
+
+class ReplayError(TwinError):
+    """Root of every error the data plane raises on purpose."""
+
+
+class MessageError(ReplayError):
+    """A message cannot be encoded: names the topic, the field and the value."""
+
+
+class LogError(ReplayError):
+    """An MCAP log cannot be read or written: names the file."""
+
+
+class ImporterError(ReplayError):
+    """An input file cannot be imported: names the file, the column and the value."""
+
+
+class TransportError(ReplayError):
+    """Zenoh cannot be configured or reached: names the endpoint."""
+
+
+__all__ = ["ImporterError", "LogError", "MessageError", "ReplayError", "TransportError"]

@@ -1,0 +1,476 @@
+"""MCAP logs: writing with schemas and metadata, and a tolerant reader that recovers
+every intact message of a truncated or damaged file and says what was lost.
+
+Layout of the logs the project writes: one channel per topic (topic = message name), the
+schema of the topic (encoding ``jsonschema``), messages encoded ``json`` whose ``log_time``
+is the sample time ``t_ns``, zstd-compressed chunks, and metadata records ``rig`` and
+``scenario`` (see ``replay.topics``). The reader holds the whole file in memory.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import struct
+import time
+import zlib
+from collections import Counter
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Metadata, Schema, Statistics
+from mcap.records import Message as McapMessage
+from mcap.writer import CompressionType, Writer
+
+import schemas
+import twin
+from replay import LogError, codec
+from replay.topics import MESSAGE_ENCODING, SCHEMA_ENCODING, SCHEMA_VERSION, TOPICS
+from twin.rig import parse_rig
+
+MAGIC = b"\x89MCAP0\r\n"
+LIBRARY = f"drill-twin {twin.__version__}"
+_FRAME = struct.Struct("<BQ")  # opcode, record length
+_CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
+
+
+@dataclass(frozen=True)
+class SchemaInfo:
+    """How a topic's messages are described: schema name, encodings and schema text."""
+
+    name: str
+    encoding: str
+    data: bytes
+    message_encoding: str
+
+    @classmethod
+    def for_topic(cls, topic: str) -> SchemaInfo:
+        """The project's own schema of a topic (from ``schemas/``)."""
+        if topic not in TOPICS:
+            raise LogError(f"no schema for topic {topic!r} (known: {', '.join(TOPICS)})")
+        name = TOPICS[topic].schema_name
+        text = json.dumps(schemas.load(name), indent=1, ensure_ascii=False)
+        return cls(name, SCHEMA_ENCODING, text.encode("utf-8"), MESSAGE_ENCODING)
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    topic: str
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Damage:
+    """A part of a file that could not be read completely."""
+
+    offset: int
+    what: str
+    t_start_ns: int | None = None  # time range of the data it held, when known
+    t_end_ns: int | None = None
+
+
+@dataclass(frozen=True)
+class Log:
+    """Everything read from one MCAP file."""
+
+    path: str
+    messages: tuple[LogMessage, ...]  # in file order
+    schemas: Mapping[str, SchemaInfo]
+    metadata: Mapping[str, Mapping[str, str]]
+    library: str
+    complete: bool  # the file ends with its footer
+    damage: tuple[Damage, ...] = ()
+    expected_counts: Mapping[str, int] | None = None  # from the summary, when there is one
+
+    def counts(self) -> dict[str, int]:
+        return dict(Counter(m.topic for m in self.messages))
+
+    def topics(self) -> list[str]:
+        return sorted({m.topic for m in self.messages} | set(self.schemas))
+
+    def in_time_order(self) -> list[LogMessage]:
+        return sorted(self.messages, key=lambda m: m.log_time_ns)
+
+    def of_topic(self, topic: str) -> list[LogMessage]:
+        return [m for m in self.messages if m.topic == topic]
+
+    def lost(self) -> dict[str, int]:
+        """Messages the summary announces but the file did not yield, per topic."""
+        if self.expected_counts is None:
+            return {}
+        got = self.counts()
+        return {t: n - got.get(t, 0) for t, n in self.expected_counts.items() if n > got.get(t, 0)}
+
+    def report(self) -> str:
+        """What was recovered and, for a damaged file, what was lost."""
+        lines = [f"{self.path}: {len(self.messages)} messages ({_counts_text(self.counts())})"]
+        if not self.complete:
+            lines.append(
+                "  the file has no footer (writer did not close it); recovered what it holds"
+            )
+        for d in self.damage:
+            span = ""
+            if d.t_start_ns is not None and d.t_end_ns is not None:
+                span = f", data of t = {d.t_start_ns / 1e9:.3f} .. {d.t_end_ns / 1e9:.3f} s"
+            lines.append(f"  at byte {d.offset}: {d.what}{span}")
+        lost = self.lost()
+        if lost:
+            lines.append(f"  lost against the file's summary: {_counts_text(lost)}")
+        return "\n".join(lines)
+
+
+def _counts_text(counts: Mapping[str, int]) -> str:
+    return ", ".join(f"{t} {n}" for t, n in sorted(counts.items())) or "none"
+
+
+class LogWriter:
+    """Writes an MCAP log; registers a topic's schema and channel on its first message.
+
+    ``max_chunk_s`` closes a chunk once it spans that much data time (and ``flush_idle``
+    closes it after that much wall time), so a writer killed without warning loses at most
+    the open chunk; every closed chunk is handed to the operating system at once.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        max_chunk_s: float | None = None,
+        chunk_size: int = 1 << 20,
+        schemas_by_topic: Mapping[str, SchemaInfo] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        try:
+            self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 (closed in close())
+        except OSError as err:
+            raise LogError(f"{self.path}: cannot write: {err.strerror}") from err
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=LIBRARY)
+        self._schemas = dict(schemas_by_topic or {})
+        self._channels: dict[str, int] = {}
+        self._max_chunk_ns = None if max_chunk_s is None else int(max_chunk_s * 1e9)
+        self._chunk_first_ns: int | None = None
+        self._chunk_opened_s = 0.0
+        self.counts: Counter[str] = Counter()
+        self._closed = False
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def _channel(self, topic: str) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            info = self._schemas.get(topic) or SchemaInfo.for_topic(topic)
+            sid = self._writer.register_schema(info.name, info.encoding, info.data)
+            cid = self._writer.register_channel(
+                topic, info.message_encoding, sid, {"schema_version": str(SCHEMA_VERSION)}
+            )
+            self._channels[topic] = cid
+        return cid
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        self._writer.add_metadata(name, dict(data))
+
+    def write(
+        self,
+        topic: str,
+        log_time_ns: int,
+        data: bytes,
+        *,
+        publish_time_ns: int | None = None,
+        sequence: int = 0,
+    ) -> None:
+        first, span = self._chunk_first_ns, self._max_chunk_ns
+        if span is not None and first is not None and abs(log_time_ns - first) >= span:
+            self.flush()
+        self._writer.add_message(
+            self._channel(topic),
+            log_time=log_time_ns,
+            data=data,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+            sequence=sequence & 0xFFFFFFFF,
+        )
+        if self._chunk_first_ns is None:
+            self._chunk_first_ns = log_time_ns
+            self._chunk_opened_s = time.monotonic()
+        self.counts[topic] += 1
+
+    def write_fields(self, topic: str, fields: Mapping[str, Any]) -> None:
+        """Encode (validating) and write a message at its own sample time."""
+        self.write(topic, int(fields["t_ns"]), codec.encode(topic, fields))
+
+    def flush(self) -> None:
+        """Close the open chunk and hand everything written to the operating system."""
+        self._writer.flush()
+        self._chunk_first_ns = None
+
+    def flush_idle(self, max_age_s: float) -> None:
+        """Close the open chunk if it has been open for ``max_age_s`` of wall time."""
+        if (
+            self._chunk_first_ns is not None
+            and time.monotonic() - self._chunk_opened_s >= max_age_s
+        ):
+            self.flush()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+
+def rig_record(rig: str | Path) -> dict[str, str]:
+    """The ``rig`` metadata record of a rig description (a path, or YAML text).
+
+    The description is validated and lumped first, so a log never carries a rig the twin
+    cannot build.
+    """
+    if isinstance(rig, Path):
+        try:
+            text = rig.read_text(encoding="utf-8")
+        except OSError as err:
+            raise LogError(f"{rig}: cannot read the rig description: {err.strerror}") from err
+        source = str(rig)
+    else:
+        text, source = rig, "<rig>"
+    chain = parse_rig(text, source)
+    return {"name": chain.name, "format": "yaml", "text": text}
+
+
+def write_log(
+    path: str | Path,
+    messages: Iterator[tuple[str, Mapping[str, Any]]] | list[tuple[str, Mapping[str, Any]]],
+    metadata: Mapping[str, Mapping[str, str]] | None = None,
+) -> Counter[str]:
+    """Write (topic, fields) pairs, validating each, plus metadata records; counts per topic."""
+    with LogWriter(path) as w:
+        for name, data in (metadata or {}).items():
+            w.add_metadata(name, data)
+        for topic, fields in messages:
+            w.write_fields(topic, fields)
+        return w.counts
+
+
+# ---------------------------------------------------------------- tolerant reading
+
+
+@dataclass
+class _Reading:
+    """Mutable state of one pass over a file (local to ``read_log``)."""
+
+    path: str
+    schemas_by_id: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[LogMessage] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    damage: list[Damage] = field(default_factory=list)
+    library: str = ""
+    statistics: Statistics | None = None
+    in_summary: bool = False
+    complete: bool = False
+
+    def record(self, opcode: int, body: bytes, offset: int) -> None:
+        stream = ReadDataStream(io.BytesIO(body))
+        if opcode == Opcode.HEADER:
+            stream.read_prefixed_string()
+            self.library = stream.read_prefixed_string()
+        elif opcode == Opcode.SCHEMA:
+            s = Schema.read(stream)
+            self.schemas_by_id.setdefault(s.id, s)
+        elif opcode == Opcode.CHANNEL:
+            c = Channel.read(stream)
+            self.channels.setdefault(c.id, c)
+        elif opcode == Opcode.MESSAGE and not self.in_summary:
+            self.message(McapMessage.read(stream, len(body)), offset)
+        elif opcode == Opcode.CHUNK and not self.in_summary:
+            self.chunk(body, offset)
+        elif opcode == Opcode.METADATA:
+            md = Metadata.read(stream)
+            self.metadata[md.name] = dict(md.metadata)
+        elif opcode == Opcode.DATA_END:
+            self.in_summary = True
+        elif opcode == Opcode.STATISTICS:
+            self.statistics = Statistics.read(stream)
+
+    def message(self, m: McapMessage, offset: int) -> None:
+        channel = self.channels.get(m.channel_id)
+        if channel is None:
+            self.damage.append(Damage(offset, f"message on unknown channel {m.channel_id}"))
+            return
+        self.messages.append(
+            LogMessage(channel.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+        )
+
+    def chunk(self, body: bytes, offset: int, truncated: bool = False) -> None:
+        head = _parse_chunk_head(body)
+        if head is None:
+            self.damage.append(Damage(offset, "chunk cut before its header ends; its data is lost"))
+            return
+        t0, t1, size, crc, compression, data, data_complete = head
+        before = len(self.messages)
+        content, problem = _decompress(compression, data, size, crc)
+        if truncated or not data_complete:
+            problem = f"file ends inside this chunk ({len(data)} bytes of its data present)"
+        end = self.frames(content, offset, inside_chunk=True)
+        if end < len(content) and not problem:
+            problem = "chunk records cut short"
+        if problem:
+            got = len(self.messages) - before
+            last = self.messages[-1].log_time_ns if got else None
+            self.damage.append(
+                Damage(
+                    offset,
+                    f"{problem}; recovered {got} messages of it",
+                    t0 if last is None else last,
+                    t1,
+                )
+            )
+
+    def frames(self, buf: bytes, base: int, inside_chunk: bool = False) -> int:
+        """Read records from ``buf``; return where reading stopped (len(buf) when clean)."""
+        pos = 0
+        while pos + _FRAME.size <= len(buf):
+            opcode, length = _FRAME.unpack_from(buf, pos)
+            start = pos + _FRAME.size
+            if start + length > len(buf):
+                if inside_chunk:
+                    return pos  # the chunk reports its own damage
+                if opcode == Opcode.CHUNK:
+                    self.chunk(buf[start:], base + pos, truncated=True)
+                    return len(buf)
+                self.damage.append(
+                    Damage(base + pos, f"file ends inside a {_opname(opcode)} record")
+                )
+                return pos
+            try:
+                self.record(opcode, buf[start : start + length], base + pos)
+            except (McapError, struct.error, UnicodeDecodeError, ValueError) as err:
+                self.damage.append(
+                    Damage(base + pos, f"unreadable {_opname(opcode)} record: {err}")
+                )
+            pos = start + length
+            if opcode == Opcode.FOOTER and not inside_chunk:
+                self.complete = True
+                return len(buf)
+        if pos < len(buf) and not inside_chunk:
+            self.damage.append(Damage(base + pos, "file ends inside a record header"))
+        return pos
+
+
+def _opname(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name
+    except ValueError:
+        return f"unknown (opcode 0x{opcode:02x})"
+
+
+def _parse_chunk_head(body: bytes) -> tuple[int, int, int, int, str, bytes, bool] | None:
+    n = _CHUNK_HEAD.size
+    if len(body) < n + 4:
+        return None
+    t0, t1, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+    (clen,) = struct.unpack_from("<I", body, n)
+    pos = n + 4 + clen
+    if len(body) < pos + 8:
+        return None
+    compression = body[n + 4 : pos].decode("utf-8", errors="replace")
+    (dlen,) = struct.unpack_from("<Q", body, pos)
+    data = body[pos + 8 : pos + 8 + dlen]
+    return t0, t1, size, crc, compression, data, len(data) == dlen
+
+
+def _decompress(compression: str, data: bytes, size: int, crc: int) -> tuple[bytes, str]:
+    """Decompressed chunk content (as much as can be had) and a problem text ('' if none)."""
+    problem = ""
+    if compression == "":
+        content = data
+    elif compression == "zstd":
+        try:
+            content = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        except zstandard.ZstdError as err:
+            # A cut or damaged frame still yields its intact beginning through a stream.
+            problem = f"damaged zstd data ({err})"
+            try:
+                content = zstandard.ZstdDecompressor().decompressobj().decompress(data)
+            except zstandard.ZstdError:
+                content = b""
+    else:
+        return b"", f"unsupported chunk compression {compression!r}"
+    if not problem and crc and zlib.crc32(content) != crc:
+        problem = "chunk CRC mismatch (content damaged)"
+    return content, problem
+
+
+def read_log(path: str | Path) -> Log:
+    """Read every recoverable message of an MCAP file (complete, truncated or damaged)."""
+    p = Path(path)
+    try:
+        buf = p.read_bytes()
+    except OSError as err:
+        raise LogError(f"{p}: cannot read: {err.strerror}") from err
+    if not buf.startswith(MAGIC):
+        raise LogError(f"{p}: not an MCAP file (bad magic {buf[:8]!r})")
+    r = _Reading(str(p))
+    r.frames(buf[len(MAGIC) :], len(MAGIC))
+    topics_by_channel = {cid: c.topic for cid, c in r.channels.items()}
+    schemas_by_topic: dict[str, SchemaInfo] = {}
+    for c in r.channels.values():
+        s = r.schemas_by_id.get(c.schema_id)
+        if s is not None:
+            schemas_by_topic[c.topic] = SchemaInfo(
+                s.name, s.encoding, bytes(s.data), c.message_encoding
+            )
+    expected = None
+    if r.statistics is not None:
+        expected = {}
+        for cid, n in r.statistics.channel_message_counts.items():
+            topic = topics_by_channel.get(cid, f"channel {cid}")
+            expected[topic] = expected.get(topic, 0) + n
+    return Log(
+        path=str(p),
+        messages=tuple(r.messages),
+        schemas=schemas_by_topic,
+        metadata=r.metadata,
+        library=r.library,
+        complete=r.complete,
+        damage=tuple(r.damage),
+        expected_counts=expected,
+    )
+
+
+def repair(src: str | Path, dst: str | Path) -> Log:
+    """Rewrite the recoverable part of ``src`` as a complete, indexed file ``dst``."""
+    log = read_log(src)
+    with LogWriter(dst, schemas_by_topic=log.schemas) as w:
+        for name, data in log.metadata.items():
+            w.add_metadata(name, data)
+        for m in log.messages:
+            w.write(
+                m.topic,
+                m.log_time_ns,
+                m.data,
+                publish_time_ns=m.publish_time_ns,
+                sequence=m.sequence,
+            )
+    return log

@@ -1,0 +1,252 @@
+"""Replay of an MCAP log onto Zenoh with the log's own timing scaled by a rate.
+
+Every topic except ``truth`` (unless asked) goes to ``drill/<rig-id>/<suffix>`` as the
+log's JSON bytes, unchanged, with a per-key sequence number attachment (``replay.topics``).
+Publishers are reliable with blocking congestion control, so a fast replay slows down to
+what the subscribers take instead of dropping. The log's ``rig`` and ``scenario`` metadata
+are served on ``drill/<rig-id>/meta/<name>``. At the end a ``health`` message of service
+``replay`` with status ``finished`` tells how many samples went to each topic, so a
+recorder can also detect loss at the tail. With ``--loop`` every pass shifts the sample
+times (in ``log_time`` and in the payload ``t_ns``) by the log's span, keeping time
+increasing for the consumers.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+from tqdm import tqdm
+
+from replay import ReplayError, codec
+from replay.mcaplog import Log, LogMessage, read_log
+from replay.topics import HEALTH, TRUTH, encode_seq, key, meta_key, topic
+from replay.zenoh_io import json_encoding
+
+REPLAY_SERVICE = "replay"
+
+
+@dataclass(frozen=True)
+class ReplaySettings:
+    rig_id: str
+    rate: float | None = 1.0  # None: as fast as the subscribers take it
+    loop: bool = False
+    start_s: float | None = None  # window, seconds from the log's first message
+    end_s: float | None = None
+    with_truth: bool = False
+    wait_subscriber_s: float = 2.0
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.rate is not None and not (self.rate > 0 and math.isfinite(self.rate)):
+            raise ReplayError(f"--rate must be > 0 or 'max', got {self.rate!r}")
+
+
+def parse_rate(text: str) -> float | None:
+    if text.lower() == "max":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ReplayError(f"--rate must be a number or 'max', got {text!r}") from None
+
+
+@dataclass(frozen=True)
+class ReplayReport:
+    published: dict[str, int]
+    log_span_s: float  # data time covered by what was published
+    wall_s: float  # time spent publishing
+    loops: int
+    skipped: dict[str, int] = field(default_factory=dict)  # not publishable, by reason
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.log_span_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def text(self) -> str:
+        total = sum(self.published.values())
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(self.published.items()))
+        line = (
+            f"published {total} messages ({counts}) covering {self.log_span_s:.1f} s of log "
+            f"in {self.wall_s:.2f} s ({self.realtime_factor:.1f}x real time"
+            f"{f', {self.loops} passes' if self.loops > 1 else ''})"
+        )
+        if self.skipped:
+            line += "; skipped " + ", ".join(f"{r} {n}" for r, n in sorted(self.skipped.items()))
+        return line
+
+
+@dataclass(frozen=True)
+class _Item:
+    key: str
+    topic: str
+    log_time_ns: int
+    data: bytes
+
+
+def _schedule(log: Log, s: ReplaySettings, skipped: Counter[str]) -> list[_Item]:
+    messages = log.in_time_order()
+    if not messages:
+        return []
+    first = messages[0].log_time_ns
+    lo = -math.inf if s.start_s is None else first + s.start_s * 1e9
+    hi = math.inf if s.end_s is None else first + s.end_s * 1e9
+    items = []
+    for m in messages:
+        if not lo <= m.log_time_ns <= hi or (m.topic == TRUTH.name and not s.with_truth):
+            continue
+        k = _key_of(s.rig_id, m, skipped)
+        if k is not None:
+            items.append(_Item(k, m.topic, m.log_time_ns, m.data))
+    return items
+
+
+def _key_of(rig_id: str, m: LogMessage, skipped: Counter[str]) -> str | None:
+    try:
+        t = topic(m.topic)
+    except ReplayError:
+        skipped[f"unknown topic {m.topic}"] += 1
+        return None
+    if not t.per_service:
+        return key(rig_id, t.name)
+    parsed = codec.parse(m.topic, m.data)
+    if isinstance(parsed, codec.Reject):
+        skipped[f"invalid {m.topic} ({parsed.reason})"] += 1
+        return None
+    return key(rig_id, t.name, service=parsed["service"])
+
+
+def _shifted(data: bytes, offset_ns: int) -> bytes:
+    if offset_ns == 0:
+        return data
+    fields = json.loads(data)
+    fields["t_ns"] += offset_ns
+    return codec.dumps(fields)
+
+
+class _Meta:
+    """Queryables serving the log's metadata records as JSON objects of strings."""
+
+    def __init__(self, session: zenoh.Session, rig_id: str, log: Log) -> None:
+        self._queryables = []
+        for name, record in log.metadata.items():
+            payload = json.dumps(dict(record))
+            k = meta_key(rig_id, name)
+
+            def reply(query: zenoh.Query, k: str = k, payload: str = payload) -> None:
+                query.reply(k, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+
+            self._queryables.append(session.declare_queryable(k, reply))
+
+    def close(self) -> None:
+        for q in self._queryables:
+            q.undeclare()
+
+
+def _wait_matching(
+    pubs: dict[str, zenoh.Publisher], timeout_s: float, stop: threading.Event
+) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not stop.is_set():
+        if all(p.matching_status.matching for p in pubs.values()):
+            return
+        stop.wait(0.01)
+
+
+def open_log(path: str | Path, say: Callable[[str], None] = print) -> Log:
+    """Read a log tolerantly; a truncated or damaged one is reported through ``say``."""
+    log = read_log(path)
+    if log.damage or not log.complete or log.lost():
+        say(log.report())
+    return log
+
+
+def replay_log(
+    log: Log,
+    session: zenoh.Session,
+    settings: ReplaySettings,
+    stop: threading.Event | None = None,
+) -> ReplayReport:
+    """Publish a log on ``session`` until it ends (or ``stop`` is set) and report."""
+    stop = stop or threading.Event()
+    skipped: Counter[str] = Counter()
+    items = _schedule(log, settings, skipped)
+    if not items:
+        raise ReplayError(f"{log.path}: no message to replay in the chosen window")
+    pubs = {
+        k: session.declare_publisher(
+            k,
+            encoding=json_encoding(t),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        for k, t in {(i.key, i.topic) for i in items}
+    }
+    meta = _Meta(session, settings.rig_id, log)
+    _wait_matching(pubs, settings.wait_subscriber_s, stop)
+    loop_ns = items[-1].log_time_ns - items[0].log_time_ns + 1_000_000
+    seq: Counter[str] = Counter()
+    published: Counter[str] = Counter()
+    rate = settings.rate
+    bar = tqdm(
+        total=None if settings.loop else len(items),
+        unit="msg",
+        disable=not settings.progress or None,
+        desc=f"replay {settings.rig_id}",
+    )
+    t_first = items[0].log_time_ns
+    t_last = t_first
+    start = time.monotonic()
+    passes = 0
+    try:
+        while not stop.is_set():
+            offset = passes * loop_ns
+            passes += 1
+            for item in items:
+                if rate is not None:
+                    due = start + (item.log_time_ns + offset - t_first) / 1e9 / rate
+                    delay = due - time.monotonic()
+                    if delay > 0 and stop.wait(delay):
+                        break
+                elif stop.is_set():
+                    break
+                pubs[item.key].put(
+                    _shifted(item.data, offset), attachment=encode_seq(seq[item.key])
+                )
+                seq[item.key] += 1
+                published[item.topic] += 1
+                t_last = item.log_time_ns + offset
+                bar.update()
+            if not settings.loop:
+                break
+        wall = time.monotonic() - start
+        _finished(session, settings.rig_id, published)
+    finally:
+        bar.close()
+        meta.close()
+        for p in pubs.values():
+            p.undeclare()
+    return ReplayReport(dict(published), (t_last - t_first) / 1e9, wall, passes, dict(skipped))
+
+
+def _finished(session: zenoh.Session, rig_id: str, published: Counter[str]) -> None:
+    fields = {
+        "t_ns": time.time_ns(),
+        "service": REPLAY_SERVICE,
+        "status": "finished",
+        "counters": {f"published_{t}": n for t, n in sorted(published.items())},
+    }
+    session.put(
+        key(rig_id, HEALTH.name, service=REPLAY_SERVICE),
+        codec.encode(HEALTH.name, fields),
+        encoding=json_encoding(HEALTH.name),
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        attachment=encode_seq(0),
+    )

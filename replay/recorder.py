@@ -1,0 +1,279 @@
+"""Recording of a rig's Zenoh traffic (``drill/<rig-id>/**``) to MCAP files.
+
+Each sample is written as received, with its topic's schema, ``log_time`` = its ``t_ns``
+(the receive time when the payload is not a valid message; such samples are counted),
+``publish_time`` = receive time and ``sequence`` = the replay's sequence number. Loss is
+bounded on a crash: a chunk is closed once it spans ``max_chunk_s`` of data or has been
+open that long, and closed chunks go to the operating system at once, so a SIGKILL loses at
+most the open chunk and leaves a file ``replay.mcaplog.read_log`` recovers. SIGTERM/SIGINT
+close the file cleanly. A new file starts every ``rotate_s`` of recording (wall) time.
+Sequence numbers reveal lost samples; the replay's final health message (``replay.player``)
+also reveals a lost tail.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import zenoh
+
+from replay import LogError, ReplayError, codec
+from replay.mcaplog import LogWriter
+from replay.player import REPLAY_SERVICE
+from replay.topics import HEALTH, decode_seq, meta_key, rig_keys, topic_of_key
+
+
+@dataclass(frozen=True)
+class RecordSettings:
+    rig_id: str
+    out_dir: Path
+    rotate_s: float = 600.0
+    max_chunk_s: float = 1.0
+    meta_timeout_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.rotate_s > 0:
+            raise ReplayError(f"--rotate-s must be > 0, got {self.rotate_s!r}")
+
+
+@dataclass
+class _Sequence:
+    """Sequence accounting of one key within one publisher run (mutable, recorder-local)."""
+
+    first: int | None = None
+    last: int | None = None
+    gaps: int = 0
+    duplicates: int = 0
+    missed_start: int = 0
+
+    def see(self, seq: int) -> None:
+        if self.last is None or (seq == 0 and self.last is not None):
+            self.missed_start += seq if self.last is None else 0
+            self.first = self.last = seq
+        elif seq == self.last + 1:
+            self.last = seq
+        elif seq > self.last + 1:
+            self.gaps += seq - self.last - 1
+            self.last = seq
+        else:
+            self.duplicates += 1
+
+
+@dataclass(frozen=True)
+class RecordReport:
+    files: tuple[str, ...]
+    received: dict[str, int]
+    lost: dict[str, int]  # sequence gaps + missed start + lost tail, per topic
+    invalid: dict[str, dict[str, int]]
+    duplicates: int = 0
+    unsequenced: int = 0
+    foreign: int = 0
+    details: dict[str, int] = field(default_factory=dict)
+
+    def text(self) -> str:
+        total = sum(self.received.values())
+        counts = ", ".join(f"{t} {n}" for t, n in sorted(self.received.items())) or "none"
+        lost = sum(self.lost.values())
+        lines = [
+            f"recorded {total} messages ({counts}) in {len(self.files)} file(s)",
+            *(f"  {f}" for f in self.files),
+            f"lost {lost} ("
+            + ", ".join(f"{k} {v}" for k, v in sorted(self.details.items()))
+            + ")"
+            + (
+                f": {', '.join(f'{t} {n}' for t, n in sorted(self.lost.items()) if n)}"
+                if lost
+                else ""
+            ),
+        ]
+        bad = sum(sum(r.values()) for r in self.invalid.values())
+        if bad:
+            lines.append(f"invalid payloads recorded as received: {bad}: {self.invalid}")
+        if self.duplicates or self.unsequenced or self.foreign:
+            lines.append(
+                f"duplicates {self.duplicates}, without sequence number {self.unsequenced}, "
+                f"outside the contract {self.foreign}"
+            )
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class _Sample:
+    key: str
+    payload: bytes
+    attachment: bytes | None
+    recv_ns: int
+
+
+class Recorder:
+    """Subscribes to a rig's keys and writes what arrives; ``run`` until ``stop`` is set."""
+
+    def __init__(
+        self, session: zenoh.Session, settings: RecordSettings, say: Callable[[str], None] = print
+    ) -> None:
+        self._session = session
+        self._s = settings
+        self._say = say
+        self._queue: queue.SimpleQueue[_Sample] = queue.SimpleQueue()
+        self._writer: LogWriter | None = None
+        self._file_opened_ns = 0
+        self._files: list[str] = []
+        self._last_metadata: dict[str, dict[str, str]] = {}
+        self._received: Counter[str] = Counter()
+        self._invalid: dict[str, Counter[str]] = {}
+        self._seq: dict[str, _Sequence] = {}
+        self._tail_lost: Counter[str] = Counter()
+        self._unsequenced = 0
+        self._foreign = 0
+        try:
+            settings.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise LogError(f"{settings.out_dir}: cannot create: {err.strerror}") from err
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        att = sample.attachment
+        self._queue.put(
+            _Sample(
+                str(sample.key_expr),
+                sample.payload.to_bytes(),
+                None if att is None else att.to_bytes(),
+                time.time_ns(),
+            )
+        )
+
+    def run(self, stop: threading.Event, ready: Callable[[], None] | None = None) -> RecordReport:
+        sub = self._session.declare_subscriber(rig_keys(self._s.rig_id), self._on_sample)
+        if ready:
+            ready()
+        try:
+            while not stop.is_set():
+                with contextlib.suppress(queue.Empty):
+                    self._handle(self._queue.get(timeout=0.1))
+                if self._writer is not None:
+                    self._writer.flush_idle(self._s.max_chunk_s)
+        finally:
+            sub.undeclare()
+            self._drain()
+            if self._writer is not None:
+                self._writer.close()
+        return self._report()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                self._handle(self._queue.get_nowait())
+            except queue.Empty:
+                return
+
+    def _handle(self, s: _Sample) -> None:
+        t = topic_of_key(self._s.rig_id, s.key)
+        if t is None:
+            self._foreign += 1
+            return
+        parsed = codec.parse(t.name, s.payload)
+        if isinstance(parsed, codec.Message):
+            log_time = parsed.t_ns
+        else:
+            log_time = s.recv_ns
+            self._invalid.setdefault(t.name, Counter())[parsed.reason] += 1
+        seq = decode_seq(s.attachment)
+        if seq is None:
+            self._unsequenced += 1
+        else:
+            self._seq.setdefault(s.key, _Sequence()).see(seq)
+        writer = self._writer_for(s.recv_ns)
+        writer.write(t.name, log_time, s.payload, publish_time_ns=s.recv_ns, sequence=seq or 0)
+        self._received[t.name] += 1
+        if (
+            t.name == HEALTH.name
+            and isinstance(parsed, codec.Message)
+            and parsed["service"] == REPLAY_SERVICE
+            and parsed["status"] == "finished"
+        ):
+            self._check_tail(parsed)
+
+    def _check_tail(self, finished: codec.Message) -> None:
+        """Samples the replay says it sent beyond the last sequence number received."""
+        last: dict[str, int | None] = {}
+        for k, st in self._seq.items():
+            t = topic_of_key(self._s.rig_id, k)
+            if t is not None and not t.per_service:
+                last[t.name] = st.last
+        for name, n in finished.get("counters", {}).items():
+            topic_name = name.removeprefix("published_")
+            seen = last.get(topic_name)
+            self._tail_lost[topic_name] += max(0, n - (0 if seen is None else seen + 1))
+
+    def _writer_for(self, recv_ns: int) -> LogWriter:
+        """The open file, or a new one when none is open or it is ``rotate_s`` old."""
+        w = self._writer
+        if w is not None and recv_ns - self._file_opened_ns < self._s.rotate_s * 1e9:
+            return w
+        if w is not None:
+            w.close()
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        path = self._s.out_dir / f"{self._s.rig_id}_{stamp}_{len(self._files):03d}.mcap"
+        w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
+        for name, record in self._metadata().items():
+            w.add_metadata(name, record)
+        w.flush()
+        self._writer = w
+        self._file_opened_ns = recv_ns
+        self._files.append(str(path))
+        self._say(f"writing {path}")
+        return w
+
+    def _metadata(self) -> dict[str, dict[str, str]]:
+        """The rig's metadata records served on ``drill/<rig-id>/meta/*``; when nothing
+        answers, the last records received (a rotated file keeps its rig description)."""
+        out: dict[str, dict[str, str]] = {}
+        replies = self._session.get(meta_key(self._s.rig_id), timeout=self._s.meta_timeout_s)
+        for reply in replies:
+            sample = reply.ok
+            if sample is None:
+                continue
+            name = str(sample.key_expr).rsplit("/", 1)[-1]
+            try:
+                record = json.loads(sample.payload.to_bytes())
+            except json.JSONDecodeError:
+                continue
+            if isinstance(record, dict):
+                out[name] = {str(k): str(v) for k, v in record.items()}
+        if out:
+            self._last_metadata = out
+        return self._last_metadata
+
+    def _report(self) -> RecordReport:
+        lost: Counter[str] = Counter()
+        gaps = missed = dups = 0
+        for k, st in self._seq.items():
+            t = topic_of_key(self._s.rig_id, k)
+            name = t.name if t else k
+            lost[name] += st.gaps + st.missed_start
+            gaps += st.gaps
+            missed += st.missed_start
+            dups += st.duplicates
+        lost.update(self._tail_lost)
+        return RecordReport(
+            files=tuple(self._files),
+            received=dict(self._received),
+            lost={t: n for t, n in lost.items()},
+            invalid={t: dict(c) for t, c in self._invalid.items()},
+            duplicates=dups,
+            unsequenced=self._unsequenced,
+            foreign=self._foreign,
+            details={
+                "sequence gaps": gaps,
+                "missed at start": missed,
+                "tail": sum(self._tail_lost.values()),
+            },
+        )

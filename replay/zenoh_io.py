@@ -1,0 +1,114 @@
+"""Zenoh sessions of the data plane: configuration, opening, and a stop signal for services.
+
+Services are clients of a router (``twin router``); without ``--connect`` a service joins
+a router on the default loopback endpoint if one answers and otherwise runs an embedded
+router listening there, so two services started without options still find each other.
+Multicast scouting is off: endpoints are always explicit.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+
+import zenoh
+
+from replay import TransportError
+from replay.topics import ZENOH_ENCODING
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+MODES = ("client", "peer", "router")
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """How a service joins Zenoh: mode, endpoints, and an optional JSON5 config file."""
+
+    mode: str = "client"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+
+    def config(self) -> zenoh.Config:
+        if self.mode not in MODES:
+            raise TransportError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
+        try:
+            if self.config_file:
+                cfg = zenoh.Config.from_file(self.config_file)
+            else:
+                cfg = zenoh.Config()
+                cfg.insert_json5("scouting/multicast/enabled", "false")
+            cfg.insert_json5("mode", json.dumps(self.mode))
+            if self.connect:
+                cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            if self.listen:
+                cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        except (zenoh.ZError, ValueError) as err:
+            where = self.config_file or "zenoh settings"
+            raise TransportError(f"{where}: bad zenoh configuration: {err}") from err
+        return cfg
+
+    def describe(self) -> str:
+        parts = [self.mode]
+        if self.connect:
+            parts.append("connect " + ",".join(self.connect))
+        if self.listen:
+            parts.append("listen " + ",".join(self.listen))
+        return " ".join(parts)
+
+
+def open_session(settings: ZenohSettings) -> zenoh.Session:
+    try:
+        return zenoh.open(settings.config())
+    except zenoh.ZError as err:
+        raise TransportError(f"cannot open a zenoh session ({settings.describe()}): {err}") from err
+
+
+def service_settings(
+    connect: Sequence[str] | None, config_file: str | Path | None = None
+) -> ZenohSettings:
+    """Client of the given endpoints; with none, the default endpoint (see module doc)."""
+    cfg = str(config_file) if config_file else None
+    if connect:
+        return ZenohSettings("client", connect=tuple(connect), config_file=cfg)
+    return ZenohSettings("client", connect=(DEFAULT_ENDPOINT,), config_file=cfg)
+
+
+def open_service_session(
+    connect: Sequence[str] | None, config_file: str | Path | None = None
+) -> tuple[zenoh.Session, str]:
+    """A session for a service, and a line saying how it joined."""
+    settings = service_settings(connect, config_file)
+    try:
+        return open_session(settings), f"zenoh {settings.describe()}"
+    except TransportError:
+        if connect:
+            raise
+    embedded = ZenohSettings("router", listen=(DEFAULT_ENDPOINT,), config_file=settings.config_file)
+    return open_session(embedded), f"zenoh embedded router, listen {DEFAULT_ENDPOINT}"
+
+
+def json_encoding(schema: str) -> zenoh.Encoding:
+    return zenoh.Encoding(ZENOH_ENCODING).with_schema(schema)
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An event set by SIGTERM or SIGINT while the block runs (main thread only)."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)

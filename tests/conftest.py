@@ -1,0 +1,128 @@
+"""Shared fixtures: ``twin`` services as real subprocesses and a Zenoh router on a random
+free loopback port (multicast scouting off), all killed at teardown."""
+
+from __future__ import annotations
+
+import os
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+import pytest
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Service:
+    """A ``python -m twin ...`` subprocess whose output lines are collected as they come."""
+
+    def __init__(self, args: list[str]) -> None:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.args = args
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "twin", *args],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        )
+        self.lines: list[str] = []
+        self._new: queue.SimpleQueue[str | None] = queue.SimpleQueue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+            self._new.put(line)
+        self._new.put(None)
+
+    @property
+    def output(self) -> str:
+        return "\n".join(self.lines)
+
+    def wait_for(self, pattern: str, timeout_s: float = 20.0) -> re.Match[str]:
+        """The first output line matching ``pattern`` (regex), waiting up to ``timeout_s``."""
+        rx = re.compile(pattern)
+        for line in list(self.lines):
+            if m := rx.search(line):
+                return m
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._new.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            if m := rx.search(line):
+                return m
+        raise AssertionError(
+            f"'twin {' '.join(self.args)}' printed no line matching {pattern!r} within "
+            f"{timeout_s} s (exit code {self.proc.poll()}); output:\n{self.output}"
+        )
+
+    def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 15.0) -> int:
+        """Send ``sig`` and wait for the exit code (killed if it does not exit in time)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            code = self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise AssertionError(
+                f"'twin {' '.join(self.args)}' did not exit {timeout_s} s after signal {sig}; "
+                f"output:\n{self.output}"
+            ) from None
+        self._reader.join(timeout=5)
+        return code
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+        self._reader.join(timeout=5)
+
+
+@pytest.fixture
+def start_service() -> Iterator[Callable[..., Service]]:
+    """Start ``twin`` subcommands; optionally wait for a ready line. All are killed after."""
+    started: list[Service] = []
+
+    def start(*args: str, ready: str | None = None, timeout_s: float = 20.0) -> Service:
+        svc = Service(list(args))
+        started.append(svc)
+        if ready is not None:
+            svc.wait_for(ready, timeout_s)
+        return svc
+
+    yield start
+    for svc in started:
+        svc.kill()
+
+
+@pytest.fixture
+def zenoh_router(start_service: Callable[..., Service]) -> str:
+    """Endpoint of a ``twin router`` listening on a free loopback port."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    start_service("router", "--listen", endpoint, ready="listening on")
+    return endpoint
+
+
+@pytest.fixture
+def closed_endpoint() -> str:
+    """A loopback endpoint nothing listens on."""
+    return f"tcp/127.0.0.1:{free_port()}"

@@ -1,0 +1,187 @@
+"""MCAP writing (schemas, metadata) and tolerant reading of truncated and damaged files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from replay import LogError, MessageError
+from replay.mcaplog import LogWriter, read_log, repair, write_log
+
+T0 = 1_704_067_200_000_000_000
+
+
+def _messages(n: int, dt_ms: int = 20) -> list[tuple[str, dict]]:
+    out: list[tuple[str, dict]] = []
+    for i in range(n):
+        t = T0 + i * dt_ms * 1_000_000
+        out.append(("downhole", {"t_ns": t, "rpm": 100.0 + i % 7, "torque_nm": 9e3, "wob_n": 2e5}))
+        if i % 5 == 0:
+            out.append(
+                (
+                    "surface",
+                    {
+                        "t_ns": t,
+                        "rpm": 120.0,
+                        "torque_nm": 1.5e4,
+                        "wob_n": 2.4e5,
+                        "bit_depth_m": 5200.0,
+                        "rop_m_h": 10.0,
+                    },
+                )
+            )
+    return out
+
+
+META = {"rig": {"name": "r", "text": "name: r\n"}, "scenario": {"name": "s", "settings": "a: 1\n"}}
+
+
+def _chunked_log(path: Path, n: int = 500, max_chunk_s: float = 1.0) -> list[tuple[str, dict]]:
+    msgs = _messages(n)
+    with LogWriter(path, max_chunk_s=max_chunk_s) as w:
+        for name, data in META.items():
+            w.add_metadata(name, data)
+        for topic, fields in msgs:
+            w.write_fields(topic, fields)
+    return msgs
+
+
+def test_written_log_reads_back_with_schemas_and_metadata(tmp_path: Path) -> None:
+    path = tmp_path / "a.mcap"
+    msgs = _messages(200)
+    counts = write_log(path, msgs, META)
+    assert counts == {"downhole": 200, "surface": 40}
+    log = read_log(path)
+    assert log.complete and not log.damage
+    assert log.counts() == dict(counts) == log.expected_counts
+    assert log.metadata == META
+    assert [json.loads(m.data) for m in log.messages] == [f for _, f in msgs]
+    assert all(m.log_time_ns == json.loads(m.data)["t_ns"] for m in log.messages)
+    assert log.schemas["surface"].encoding == "jsonschema"
+    assert log.schemas["surface"].message_encoding == "json"
+    assert json.loads(log.schemas["surface"].data)["title"] == "Surface measurement"
+    # The reference reader of the mcap library agrees.
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        assert {s.name for s in summary.schemas.values()} == {"surface", "downhole"}
+        assert {c.topic: c.message_encoding for c in summary.channels.values()} == {
+            "downhole": "json",
+            "surface": "json",
+        }
+        assert summary.statistics is not None and summary.statistics.message_count == 240
+        assert {m.name: m.metadata for m in reader.iter_metadata()} == META
+
+
+def test_chunks_span_at_most_the_configured_data_time(tmp_path: Path) -> None:
+    path = tmp_path / "c.mcap"
+    _chunked_log(path, n=500, max_chunk_s=1.0)  # 10 s of data
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    spans = [(c.message_end_time - c.message_start_time) / 1e9 for c in summary.chunk_indexes]
+    assert len(spans) >= 10
+    assert max(spans) < 1.0
+
+
+def test_writer_refuses_invalid_messages(tmp_path: Path) -> None:
+    with (
+        LogWriter(tmp_path / "x.mcap") as w,
+        pytest.raises(MessageError, match=r"downhole\.wob_n"),
+    ):
+        w.write_fields("downhole", {"t_ns": T0, "rpm": 1.0, "torque_nm": 1.0, "wob_n": -3.0})
+
+
+def test_not_an_mcap_file_is_a_clear_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"hello world")
+    with pytest.raises(LogError, match="not an MCAP file"):
+        read_log(bad)
+    with pytest.raises(LogError, match="cannot read"):
+        read_log(tmp_path / "missing.mcap")
+
+
+def test_truncation_anywhere_recovers_an_intact_prefix(tmp_path: Path) -> None:
+    path = tmp_path / "full.mcap"
+    msgs = _chunked_log(path, n=500)
+    data = path.read_bytes()
+    original = [f for _, f in msgs]
+    cut_path = tmp_path / "cut.mcap"
+    recovered_sizes = []
+    for cut in range(9, len(data), max(1, len(data) // 97)):
+        cut_path.write_bytes(data[:cut])
+        log = read_log(cut_path)
+        got = [json.loads(m.data) for m in log.messages]
+        assert got == original[: len(got)], f"cut at {cut}: not a prefix"
+        assert not log.complete
+        recovered_sizes.append(len(got))
+        assert log.metadata == {} or log.metadata == META
+    assert recovered_sizes == sorted(recovered_sizes)
+    assert recovered_sizes[-1] > 0.9 * len(original)
+
+
+def test_truncated_chunk_reports_the_lost_time_range(tmp_path: Path) -> None:
+    path = tmp_path / "full.mcap"
+    _chunked_log(path, n=500)
+    data = path.read_bytes()
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunk = summary.chunk_indexes[4]
+    cut = chunk.chunk_start_offset + chunk.chunk_length // 2
+    (tmp_path / "cut.mcap").write_bytes(data[:cut])
+    log = read_log(tmp_path / "cut.mcap")
+    assert len(log.damage) == 1
+    d = log.damage[0]
+    assert d.offset == chunk.chunk_start_offset
+    assert "file ends inside this chunk" in d.what
+    assert d.t_end_ns == chunk.message_end_time
+    assert d.t_start_ns is not None and d.t_start_ns >= chunk.message_start_time
+    assert all(m.log_time_ns <= d.t_start_ns for m in log.messages)
+    text = log.report()
+    assert "no footer" in text and f"at byte {chunk.chunk_start_offset}" in text
+
+
+def test_damaged_chunk_is_skipped_and_the_rest_recovered(tmp_path: Path) -> None:
+    path = tmp_path / "full.mcap"
+    msgs = _chunked_log(path, n=500)
+    data = bytearray(path.read_bytes())
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    chunk = summary.chunk_indexes[3]
+    mid = chunk.chunk_start_offset + chunk.chunk_length - 40  # inside the compressed data
+    for i in range(8):
+        data[mid + i] ^= 0xFF
+    (tmp_path / "bad.mcap").write_bytes(bytes(data))
+    log = read_log(tmp_path / "bad.mcap")
+    assert log.complete
+    assert any(d.offset == chunk.chunk_start_offset for d in log.damage)
+    got = [json.loads(m.data) for m in log.messages]
+    inside = [f for _, f in msgs if chunk.message_start_time <= f["t_ns"] <= chunk.message_end_time]
+    outside = [f for _, f in msgs if f not in inside]
+    # Every message outside the damaged chunk is there, intact, in order; the summary
+    # tells exactly what the damaged chunk held.
+    assert got == outside
+    assert sum(log.lost().values()) == len(inside) > 0
+    assert "lost against the file's summary" in log.report()
+
+
+def test_repair_makes_a_complete_indexed_file(tmp_path: Path) -> None:
+    path = tmp_path / "full.mcap"
+    _chunked_log(path, n=300)
+    data = path.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) * 2 // 3])
+    log = repair(tmp_path / "cut.mcap", tmp_path / "fixed.mcap")
+    fixed = read_log(tmp_path / "fixed.mcap")
+    assert fixed.complete and not fixed.damage
+    assert [m.data for m in fixed.messages] == [m.data for m in log.messages]
+    assert fixed.metadata == META
+    with (tmp_path / "fixed.mcap").open("rb") as f:
+        reader = make_reader(f)
+        n = sum(1 for _ in reader.iter_messages())
+    assert n == len(log.messages)

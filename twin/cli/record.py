@@ -1,0 +1,49 @@
+"""``twin record``: write a rig's Zenoh traffic to MCAP files."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record drill/<rig-id>/** from Zenoh to MCAP files")
+    p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
+    p.add_argument("--out", required=True, help="directory of the MCAP files")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
+    )
+    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    p.add_argument(
+        "--rotate-s",
+        type=float,
+        default=600.0,
+        help="start a new file every S s of recording (default 600)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from replay.recorder import Recorder, RecordSettings
+    from replay.topics import check_rig_id, rig_keys
+    from replay.zenoh_io import open_service_session, stop_on_signals
+
+    say = functools.partial(print, flush=True)
+    settings = RecordSettings(
+        rig_id=check_rig_id(args.rig_id), out_dir=Path(args.out), rotate_s=args.rotate_s
+    )
+    session, how = open_service_session(args.connect, args.config)
+    try:
+        say(how)
+        with stop_on_signals() as stop:
+            report = Recorder(session, settings, say).run(
+                stop, ready=lambda: say(f"recording {rig_keys(args.rig_id)} to {args.out}")
+            )
+        say(report.text())
+    finally:
+        session.close()
+    return 0

@@ -1,0 +1,62 @@
+"""``twin replay``: publish an MCAP log on Zenoh with its own timing scaled by a rate."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="publish a log on drill/<rig-id>/<topic> over Zenoh")
+    p.add_argument("log", help="MCAP log (a truncated or damaged file replays what it holds)")
+    p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
+    p.add_argument("--rate", default="1", help="speed-up of the log's timing: 1, 10, ... or max")
+    p.add_argument("--loop", action="store_true", help="start again at the end (time goes on)")
+    p.add_argument("--start", type=float, default=None, help="s from the log's first message")
+    p.add_argument("--end", type=float, default=None, help="s from the log's first message")
+    p.add_argument("--with-truth", action="store_true", help="publish the truth topic too")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
+    )
+    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    p.add_argument(
+        "--wait-subscriber",
+        type=float,
+        default=2.0,
+        metavar="S",
+        help="wait up to S s for subscribers before publishing (default 2)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from replay.player import ReplaySettings, open_log, parse_rate, replay_log
+    from replay.topics import check_rig_id
+    from replay.zenoh_io import open_service_session, stop_on_signals
+
+    say = functools.partial(print, flush=True)
+    settings = ReplaySettings(
+        rig_id=args.rig_id,
+        rate=parse_rate(args.rate),
+        loop=args.loop,
+        start_s=args.start,
+        end_s=args.end,
+        with_truth=args.with_truth,
+        wait_subscriber_s=args.wait_subscriber,
+        progress=not args.no_progress,
+    )
+    check_rig_id(args.rig_id)
+    log = open_log(args.log, say)
+    session, how = open_service_session(args.connect, args.config)
+    try:
+        say(how)
+        with stop_on_signals() as stop:
+            report = replay_log(log, session, settings, stop)
+        say(report.text())
+    finally:
+        session.close()
+    return 0
