@@ -1,0 +1,113 @@
+"""The live twin against a real router, with ``twin replay`` as the source."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from replay import codec
+from replay.generator import GenerateSettings, generate
+from replay.mcaplog import read_log
+from replay.topics import key
+from replay.zenoh_io import ZenohSettings, open_session
+from twin.data import model_path, rig_path
+from twin.services.twin_service import liveliness_key
+
+RIG_ID = "svc-test"
+
+
+@pytest.fixture(scope="module")
+def field_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("svc") / "field.mcap"
+    generate(GenerateSettings("field", duration_s=16.0, seed=3, surface_hz=50.0), out)
+    return out
+
+
+def test_service_publishes_bit_state_for_every_surface_sample_and_reloads(
+    zenoh_router: str, start_service, field_log: Path, tmp_path: Path
+) -> None:
+    model = tmp_path / "model.yaml"
+    shutil.copy(model_path("field-model1"), model)
+    svc = start_service(
+        "run",
+        "--rig",
+        str(rig_path("field-5200m")),
+        "--model",
+        str(model),
+        "--rig-id",
+        RIG_ID,
+        "--connect",
+        zenoh_router,
+        ready="ready",
+    )
+    session = open_session(ZenohSettings("client", connect=(zenoh_router,)))
+    got: list[codec.Message | codec.Reject] = []
+    health: list[dict] = []
+    lock = threading.Lock()
+
+    def on_bit(sample: zenoh.Sample) -> None:
+        with lock:
+            got.append(codec.parse("bit_state", sample.payload.to_bytes()))
+
+    def on_health(sample: zenoh.Sample) -> None:
+        with lock:
+            health.append(json.loads(sample.payload.to_bytes()))
+
+    try:
+        sub = session.declare_subscriber(key(RIG_ID, "bit_state"), on_bit)
+        sub_h = session.declare_subscriber(key(RIG_ID, "health", service="twin"), on_health)
+        alive = list(session.liveliness().get(liveliness_key(RIG_ID), timeout=5.0))
+        assert any(r.ok is not None for r in alive), "no liveliness token of the service"
+        rep = start_service(
+            "replay",
+            str(field_log),
+            "--rig-id",
+            RIG_ID,
+            "--connect",
+            zenoh_router,
+            "--rate",
+            "4",
+            "--no-progress",
+        )
+        assert rep.proc.wait(timeout=60) == 0, rep.output
+        n_surface = read_log(field_log).counts()["surface"]
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            with lock:
+                if len(got) >= n_surface:
+                    break
+            time.sleep(0.2)
+        with lock:
+            msgs = list(got)
+        assert all(isinstance(m, codec.Message) for m in msgs), msgs[:3]
+        assert len(msgs) == n_surface
+        assert {m["mode"] for m in msgs} <= {"fused", "surface-only"}
+        assert "fused" in {m["mode"] for m in msgs}  # sensor settings came from the replay
+        assert all(m["bit_rpm_std"] >= 0 for m in msgs)
+
+        # a user edits the model: the service reloads it without restarting
+        model.write_text(model.read_text().replace("effects: []", "effects: [{name: stribeck}]"))
+        svc.wait_for("reloaded model .*stribeck", timeout_s=10)
+        svc.proc.send_signal(signal.SIGHUP)
+        deadline = time.monotonic() + 10
+        while sum("reloaded model" in line for line in svc.lines) < 2:
+            assert time.monotonic() < deadline, svc.output
+            time.sleep(0.1)
+        time.sleep(1.5)
+        with lock:
+            last = health[-1]
+        assert last["service"] == "twin" and last["status"] in ("ok", "degraded")
+        assert last["counters"]["model_reloads"] == 2
+        assert last["counters"]["received_surface"] == n_surface
+        sub.undeclare()
+        sub_h.undeclare()
+    finally:
+        session.close()
+    assert svc.stop() == 0

@@ -1,0 +1,53 @@
+"""``twin estimate``: the twin's filter and smoother over an MCAP log, optionally scored."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("estimate", help="estimate the bit state over a log (offline twin)")
+    p.add_argument("log", help="MCAP log with surface (and downhole) topics")
+    p.add_argument("--rig", default=None, help="rig YAML (default: the log's rig record)")
+    p.add_argument("--model", required=True, help="model YAML (law and effects)")
+    p.add_argument("--out", default=None, help="MCAP file for bit_state, bit_state_smoothed")
+    p.add_argument("--no-downhole", action="store_true", help="withhold the downhole stream")
+    p.add_argument("--score", action="store_true", help="print JSON scores against truth")
+    p.add_argument("--wob", type=float, default=None, help="WOB (N) when no stream has it")
+    p.add_argument("--dt", type=float, default=0.01, help="filter step, s (default 0.01)")
+    p.add_argument(
+        "--element-length", type=float, default=400.0, help="filter lumping, m (default 400)"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from twin.estimate.filter import FilterConfig
+    from twin.estimate.offline import estimate_file
+    from twin.physics.model import load_model
+    from twin.rig import load_rig
+
+    config = FilterConfig(
+        dt_s=args.dt,
+        element_length_m=args.element_length,
+        use_downhole=not args.no_downhole,
+        wob_default_n=args.wob,
+    )
+    chain = load_rig(args.rig) if args.rig else None
+    run_, scores = estimate_file(
+        args.log,
+        load_model(args.model),
+        chain=chain,
+        config=config,
+        out=args.out,
+        with_score=args.score,
+    )
+    if scores is not None:
+        print(json.dumps(scores, indent=1))
+    else:
+        print(
+            f"{len(run_.estimates)} bit_state, {len(run_.smoothed)} bit_state_smoothed"
+            + (f" written to {args.out}" if args.out else "")
+        )
+    return 0

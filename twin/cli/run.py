@@ -1,0 +1,69 @@
+"""``twin run``: the live twin service on Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import signal
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="live twin: drill/<rig-id>/surface,downhole -> bit_state")
+    p.add_argument("--rig", required=True, help="rig YAML")
+    p.add_argument("--model", required=True, help="model YAML (reloaded on SIGHUP or change)")
+    p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
+    )
+    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    p.add_argument("--no-downhole", action="store_true", help="ignore the downhole stream")
+    p.add_argument("--wob", type=float, default=None, help="WOB (N) when no stream has it")
+    p.add_argument(
+        "--downhole-clock-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="downhole clock minus surface clock, s (default: from the replay's scenario)",
+    )
+    p.add_argument("--queue-size", type=int, default=2000, help="bounded input queue length")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from replay.zenoh_io import open_service_session, stop_on_signals
+    from twin.estimate.filter import FilterConfig
+    from twin.rig import load_rig
+    from twin.services.twin_service import TwinService
+
+    say = functools.partial(print, flush=True)
+    config = FilterConfig(
+        use_downhole=not args.no_downhole,
+        wob_default_n=args.wob,
+        downhole_clock_offset_s=args.downhole_clock_offset,
+    )
+    chain = load_rig(args.rig)
+    session, how = open_service_session(args.connect, args.config)
+    try:
+        service = TwinService(
+            session, args.rig_id, chain, args.model, config, queue_size=args.queue_size, say=say
+        )
+        previous = signal.signal(signal.SIGHUP, lambda s, f: service.reload_requested.set())
+        try:
+            with stop_on_signals() as stop:
+                service.start()
+                say(
+                    f"twin run: {how}; rig {chain.name}, model {service.estimator.model.name}, "
+                    f"rig id {args.rig_id}: ready"
+                )
+                while not stop.wait(0.2):
+                    pass
+            service.stop()
+        finally:
+            signal.signal(signal.SIGHUP, previous)
+        say(f"twin run: stopped ({dict(service.counters)})")
+    finally:
+        session.close()
+    return 0

@@ -1,0 +1,94 @@
+"""The estimator as the service and the offline runner use it: filter, smoother and
+counters around one pure filter state, fed one decoded message at a time."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, replace
+
+from replay.codec import Message
+from twin.estimate.filter import BitEstimate, Filter, FilterConfig, FilterState
+from twin.estimate.process import ProcessModel, coarse_chain
+from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate
+from twin.physics.model import Model
+from twin.rig import LumpedChain
+
+SMOOTHER_LAG_TRAVEL_TIMES = 1.5
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one message produced."""
+
+    estimates: tuple[BitEstimate, ...]
+    smoothed: tuple[SmoothedEstimate, ...]
+    events: tuple[str, ...]
+
+
+def build_filter(chain: LumpedChain, model: Model, config: FilterConfig) -> Filter:
+    coarse = coarse_chain(chain, config.element_length_m)
+    return Filter(ProcessModel(coarse, model, config.dt_s), config)
+
+
+class Estimator:
+    """Filter + fixed-lag smoother for one rig; the model can be swapped while running."""
+
+    def __init__(self, chain: LumpedChain, model: Model, config: FilterConfig) -> None:
+        self.chain = chain
+        self.config = config
+        self.filter = build_filter(chain, model, config)
+        self.state: FilterState = self.filter.initial_state()
+        self.smoother = self._smoother()
+        self.counters: Counter[str] = Counter()
+        self.last: BitEstimate | None = None
+
+    @property
+    def model(self) -> Model:
+        return self.filter.process.model
+
+    def _smoother(self) -> FixedLagSmoother:
+        lag_s = SMOOTHER_LAG_TRAVEL_TIMES * self.filter.travel_s
+        lag = math.ceil(lag_s / self.config.dt_s) if math.isfinite(lag_s) else 1
+        return FixedLagSmoother(lag, self.filter.ib)
+
+    @property
+    def smoother_lag_s(self) -> float:
+        return self.smoother.lag * self.config.dt_s
+
+    def push(self, msg: Message) -> Step:
+        self.state, out = self.filter.step(self.state, msg)
+        return self._after(out)
+
+    def finish(self) -> Step:
+        self.state, out = self.filter.flush(self.state)
+        step = self._after(out)
+        return Step(step.estimates, step.smoothed + tuple(self.smoother.flush()), step.events)
+
+    def _after(self, out) -> Step:  # type: ignore[no-untyped-def]
+        for e in out.events:
+            self.counters[e.split(":")[0]] += 1
+        if out.estimates:
+            self.last = out.estimates[-1]
+            self.counters["estimates"] += len(out.estimates)
+        smoothed = tuple(self.smoother.push(out.records))
+        return Step(out.estimates, smoothed, out.events)
+
+    def reload(self, model: Model) -> bool:
+        """Swap the model keeping the string state and covariance when the state layout
+        stays the same (same top boundary); otherwise start over. True when kept."""
+        new = build_filter(self.chain, model, self.config)
+        old = self.filter
+        self.filter = new
+        self.counters["model_reloads"] += 1
+        s = self.state
+        if not s.started or new.n != old.n or s.aux is None:
+            self.state = replace(new.initial_state(), t0_ns=s.t0_ns)
+            self.smoother = self._smoother()
+            return False
+        rest = new.process.stepper.rest_state()
+        z_eff = list(rest.z_eff)
+        z_eff[-1] = s.aux.z_eff[-1]
+        aux = replace(s.aux, z_law=rest.z_law, z_eff=tuple(z_eff))
+        self.state = replace(s, aux=aux)
+        return True

@@ -1,0 +1,605 @@
+"""The twin's filter: an extended Kalman filter (filterpy) on the lumped string, fed by
+asynchronous surface and downhole samples through a small reorder window.
+
+Why an EKF (``filterpy.kalman.predict``/``update`` on a Stepper-propagated mean): the
+linear string is exact and linear (``Ad``), every measurement is linear in the state, and
+the only nonlinearity is the bit torque, a function of three scalars (see
+``twin.estimate.process``). The Jacobian therefore costs four extra Stepper steps, while an
+unscented filter would need 2n+1 = 57 steps per step on the field rig (too slow for 20x
+real time) and its sigma points would straddle the stick/slip switch anyway. A plain
+``KalmanFilter`` would lose the stick phases the issue asks to predict through.
+
+The step is pure: ``step(state, message) -> (state, outputs)``. Messages are
+``replay.codec.Message`` of topic ``surface`` or ``downhole``; times are seconds from the
+first message on the surface clock (the downhole clock is mapped onto it with the
+configured offset and drift). A message is held in the reorder window until every live
+stream has reached its time or it is ``reorder_window_s`` older than the newest message;
+one older than the filter's time is stale and dropped (counted). The filter runs on a
+fixed grid of ``dt_s``: a sample is applied at the nearest grid time not before the
+filter's time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from filterpy.kalman import predict, update
+
+from replay.codec import Message
+from twin.estimate import EstimationError
+from twin.estimate.process import ProcessModel
+from twin.physics.base import BitContext
+from twin.sim.linear import KINEMATIC
+from twin.sim.simulator import StepState
+from twin.units import RAD_S_PER_RPM
+
+SURFACE = "surface"
+DOWNHOLE = "downhole"
+FUSED = "fused"
+SURFACE_ONLY = "surface-only"
+
+# Fields of each stream and the model channel each one measures (SI conversion factor).
+MEASURED: dict[str, tuple[tuple[str, str, float], ...]] = {
+    SURFACE: (
+        ("rpm", "top_speed", RAD_S_PER_RPM),
+        ("torque_nm", "surface_torque", 1.0),
+        ("motor_torque_nm", "motor_torque", 1.0),
+    ),
+    DOWNHOLE: (("rpm", "bit_speed", RAD_S_PER_RPM), ("torque_nm", "downhole_torque", 1.0)),
+}
+# A stick-slip cycle lasts about four torsional travel times; resolving its stick and slip
+# phases from surface data needs about ten samples per cycle.
+RESOLVE_FRACTION_OF_TRAVEL = 0.4
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Tuning of the filter (dimensionless fractions refer to the reference speed and
+    torque of the run: the surface speed and the model's static bit torque)."""
+
+    dt_s: float = 0.01
+    element_length_m: float = 400.0
+    reorder_window_s: float = 0.5
+    fused_timeout_s: float = 0.5  # fused while a downhole update is at most this old
+    use_downhole: bool = True
+    downhole_clock_offset_s: float = 0.0  # downhole clock minus surface clock at t0
+    downhole_clock_drift_ppm: float = 0.0
+    wob_default_n: float | None = None  # when no stream carries WOB
+    q_bit_torque: float = 0.05  # white torque at the bit per sqrt(s), of T_ref
+    q_speed: float = 0.01  # white node speed per sqrt(s), of the reference speed
+    q_scale: float = 0.02  # random walk of the torque scale per sqrt(s)
+    q_offset: float = 0.005  # random walk of the torque offset per sqrt(s), of T_ref
+    p0_scale: float = 0.3
+    p0_offset: float = 0.05
+    model_error: float = 0.02  # modelling error of every torque channel, of T_ref
+    model_error_speed: float = 0.005  # of the reference speed
+    # The coarse bottom element lumps far more inertia at the bit than the sub has below
+    # it, so the model's downhole torque differs from the sub's by about J alpha.
+    model_error_downhole_torque: float = 0.3
+    noise: Mapping[str, float] = field(default_factory=dict)  # "topic.field" -> std (SI)
+    nis_window: int = 100
+    nis_reinit_factor: float = 8.0  # re-initialize when the windowed mean NIS > this x dof
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "element_length_m", "nis_reinit_factor"):
+            if not getattr(self, name) > 0:
+                raise EstimationError(
+                    f"filter setting {name} must be > 0, got {getattr(self, name)!r}"
+                )
+        if self.reorder_window_s < 0:
+            raise EstimationError(f"reorder window must be >= 0 s, got {self.reorder_window_s!r}")
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A message on the filter's clock: stream, time (s from t0) and SI values."""
+
+    stream: str
+    t_s: float
+    t_ns: int  # the message's own stamp
+    values: Mapping[str, float]  # channel -> SI value (measured channels)
+    u: float | None  # top input carried (surface)
+    wob_n: float | None
+
+
+@dataclass(frozen=True)
+class Innovation:
+    nis: float
+    dof: int
+    nis_mean: float
+    window_n: int
+
+
+@dataclass(frozen=True)
+class BitEstimate:
+    """The filter's estimate at a surface sample."""
+
+    t_ns: int
+    bit_rpm: float
+    bit_rpm_std: float
+    tob_nm: float
+    tob_nm_std: float
+    mode: str
+    innovation: Innovation
+    sensors: Mapping[str, Innovation]
+    resolved: bool
+    reinitialized: bool
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One grid step as the smoother needs it: prior, Jacobian into it, final posterior,
+    and the surface samples (their stamps) applied there."""
+
+    k: int
+    x_prior: np.ndarray
+    p_prior: np.ndarray
+    f: np.ndarray  # from step k-1 into step k
+    x_post: np.ndarray
+    p_post: np.ndarray
+    tob_nm: float
+    tob_grad: np.ndarray
+    mode: str
+    surface_t_ns: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Outputs:
+    estimates: tuple[BitEstimate, ...] = ()
+    records: tuple[StepRecord, ...] = ()
+    events: tuple[str, ...] = ()  # "stale_downhole", "reinit: ...", ...
+
+
+@dataclass(frozen=True)
+class _Window:
+    """Moving window of NIS values of one sensor."""
+
+    values: tuple[float, ...] = ()
+    dof: int = 0
+
+    def add(self, nis: float, dof: int, n: int) -> _Window:
+        return _Window((*self.values, nis)[-n:], dof)
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.values)) if self.values else 0.0
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """Everything that evolves in the filter."""
+
+    t0_ns: int | None = None
+    k: int = 0  # grid index of the current estimate
+    started: bool = False
+    xa: np.ndarray | None = None
+    p: np.ndarray | None = None
+    aux: StepState | None = None
+    # prior and Jacobian of the current grid step, kept for its StepRecord
+    x_prior: np.ndarray | None = None
+    p_prior: np.ndarray | None = None
+    f: np.ndarray | None = None
+    tob_nm: float = 0.0
+    tob_grad: np.ndarray | None = None  # TOB of the last step against the state before it
+    tob_p: np.ndarray | None = None  # covariance of the state before the last step
+    u: float = 0.0
+    wob_n: float | None = None
+    wob_from_surface: bool = False
+    surface_at_k: tuple[int, ...] = ()
+    pending: tuple[Sample, ...] = ()
+    newest_s: dict[str, float] = field(default_factory=dict)
+    last_downhole_s: float = -math.inf
+    surface_interval_s: float | None = None
+    last_surface_s: float | None = None
+    # mean of each predicted channel along the trajectory since that stream's last sample
+    acc: dict[str, tuple[int, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    nis: dict[str, _Window] = field(default_factory=dict)
+    last_nis: tuple[float, int] = (0.0, 0)
+    reinits: int = 0
+    t_ref_nm: float = 1.0
+    w_ref_rad_s: float = 1.0
+
+
+class Filter:
+    """The filter of one model on one rig: settings and process model, no mutable state."""
+
+    def __init__(self, process: ProcessModel, config: FilterConfig) -> None:
+        self.process = process
+        self.config = config
+        self.n = process.n
+        self.ib = process.bit_index
+        self.travel_s = process.travel_time_s()
+        self._g_tob = process.stepper.disc.g_tob
+        self._g_u = process.stepper.disc.g_u0
+        n_dyn = process.lin.twist_index
+        self._speed_rows = np.arange(n_dyn)
+
+    # ----------------------------------------------------------------- messages
+
+    def sample(self, msg: Message, t0_ns: int) -> Sample | None:
+        """A message as the filter sees it, or None for a stream it does not use."""
+        stream = msg.topic
+        if stream == DOWNHOLE and not self.config.use_downhole:
+            return None
+        if stream not in MEASURED:
+            return None
+        t = (msg.t_ns - t0_ns) / 1e9
+        if stream == DOWNHOLE:
+            c = self.config
+            t = (t - c.downhole_clock_offset_s) / (1.0 + c.downhole_clock_drift_ppm * 1e-6)
+        values = {}
+        for fname, channel, factor in MEASURED[stream]:
+            v = msg.get(fname)
+            if v is not None and channel in self.process.channels:
+                values[channel] = float(v) * factor
+        u = None
+        if stream == SURFACE:
+            name = self.process.input_name()
+            raw = msg.get(name)
+            if raw is None and name == "setpoint_rpm":
+                raw = msg.get("rpm")
+            if raw is not None:
+                u = float(raw) * (RAD_S_PER_RPM if name.endswith("rpm") else 1.0)
+            if self.process.top_mode == KINEMATIC:
+                values.pop("top_speed", None)  # the input, not a measurement
+        wob = msg.get("wob_n")
+        return Sample(stream, t, msg.t_ns, values, u, None if wob is None else float(wob))
+
+    def initial_state(self) -> FilterState:
+        return FilterState()
+
+    def step(self, state: FilterState, msg: Message) -> tuple[FilterState, Outputs]:
+        """Take one message: buffer it and process whatever the reorder window releases."""
+        if state.t0_ns is None:
+            if msg.topic != SURFACE:
+                return state, Outputs(events=(f"before_surface_{msg.topic}",))
+            state = replace(state, t0_ns=msg.t_ns)
+        s = self.sample(msg, state.t0_ns)  # type: ignore[arg-type]
+        if s is None:
+            return state, Outputs()
+        newest = dict(state.newest_s)
+        newest[s.stream] = max(newest.get(s.stream, -math.inf), s.t_s)
+        if state.started and s.t_s < self._grid_t(state.k) - 0.5 * self.config.dt_s:
+            return replace(state, newest_s=newest), Outputs(events=(f"stale_{s.stream}",))
+        pending = tuple(sorted((*state.pending, s), key=lambda x: (x.t_s, x.stream)))
+        state = replace(state, pending=pending, newest_s=newest)
+        return self._release(state, flush=False)
+
+    def flush(self, state: FilterState) -> tuple[FilterState, Outputs]:
+        """Process everything still in the reorder window and hand over the current grid
+        step's record too (end of the data)."""
+        state, out = self._release(state, flush=True)
+        if not state.started:
+            return state, out
+        return state, replace(out, records=(*out.records, self._record(state)))
+
+    def _release(self, state: FilterState, flush: bool) -> tuple[FilterState, Outputs]:
+        estimates: list[BitEstimate] = []
+        records: list[StepRecord] = []
+        events: list[str] = []
+        window = self.config.reorder_window_s
+        while state.pending:
+            head = state.pending[0]
+            newest = max(state.newest_s.values())
+            live = [t for name, t in state.newest_s.items() if t >= newest - window]
+            if not (flush or head.t_s <= newest - window or all(t >= head.t_s for t in live)):
+                break
+            state = replace(state, pending=state.pending[1:])
+            state, est, recs, ev = self._apply(state, head)
+            records += recs
+            events += ev
+            if est is not None:
+                estimates.append(est)
+        return state, Outputs(tuple(estimates), tuple(records), tuple(events))
+
+    # ----------------------------------------------------------------- filtering
+
+    def _grid_t(self, k: int) -> float:
+        return k * self.config.dt_s
+
+    def _initialize(self, state: FilterState, s: Sample) -> FilterState:
+        wob = self._wob(state, s)
+        u = s.u if s.u is not None else 0.0
+        moving = abs(u) > 1e-3 and self.process.top_mode != "torque"
+        xa, aux = self.process.initial(u, wob, moving)
+        t_ref = self._static_torque(aux, wob)
+        w_ref = max(abs(u), abs(float(self.process.channels["top_speed"].h_x @ xa)), 1.0)
+        if self.process.top_mode != KINEMATIC and abs(u) < 1e-3:
+            w_ref = max(w_ref, 1.0)
+        p = self._p0(t_ref, w_ref)
+        return replace(
+            state,
+            started=True,
+            xa=xa,
+            p=p,
+            aux=aux,
+            x_prior=xa,
+            p_prior=p,
+            f=np.eye(self.n),
+            tob_grad=np.zeros(self.n),
+            tob_p=p,
+            u=u,
+            wob_n=wob,
+            t_ref_nm=t_ref,
+            w_ref_rad_s=w_ref,
+            acc={},
+            nis={},
+        )
+
+    def _static_torque(self, aux: StepState, wob_n: float) -> float:
+        st = self.process.stepper
+        ctx = BitContext(0.0, 0.0, 0.0, wob_n, 0.0, st.chain.bit_depth_m, st.chain.bit_radius_m)
+        ctx = st.bit.context(ctx, list(aux.z_eff))
+        return max(st.bit.static(ctx, aux.z_law, list(aux.z_eff)), 1e-9)
+
+    def _p0(self, t_ref: float, w_ref: float) -> np.ndarray:
+        c, proc = self.config, self.process
+        n_dyn = proc.lin.twist_index
+        p = np.zeros(self.n)
+        p[:n_dyn] = (0.05 * w_ref) ** 2
+        k = proc.chain.stiffness_nm_rad
+        ne = proc.chain.n_elements
+        p[n_dyn : n_dyn + ne] = (0.2 * t_ref / k) ** 2
+        if proc.lin.pi_index >= 0:
+            ki = float(proc.lin.motor_torque_x[proc.lin.pi_index])
+            p[proc.lin.pi_index] = (0.2 * t_ref / ki) ** 2
+        p[proc.i_scale] = c.p0_scale**2
+        p[proc.i_offset] = (c.p0_offset * t_ref) ** 2
+        return np.diag(p)
+
+    def _wob(self, state: FilterState, s: Sample) -> float:
+        if s.wob_n is not None and (s.stream == SURFACE or state.wob_n is None):
+            return s.wob_n
+        if state.wob_n is not None:
+            return state.wob_n
+        if self.config.wob_default_n is not None:
+            return self.config.wob_default_n
+        raise EstimationError(
+            "no stream carries wob_n and no default WOB is set (FilterConfig.wob_default_n)"
+        )
+
+    def _q(self, state: FilterState) -> np.ndarray:
+        c, dt, proc = self.config, self.config.dt_s, self.process
+        q = np.zeros((self.n, self.n))
+        nx = proc.n_x
+        g = self._g_tob
+        q[:nx, :nx] += np.outer(g, g) * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
+        d = np.zeros(nx)
+        d[self._speed_rows] = (c.q_speed * state.w_ref_rad_s) ** 2 * dt
+        q[:nx, :nx] += np.diag(d)
+        q[proc.i_scale, proc.i_scale] = c.q_scale**2 * dt
+        q[proc.i_offset, proc.i_offset] = (c.q_offset * state.t_ref_nm) ** 2 * dt
+        return q
+
+    def _mode(self, state: FilterState, t_s: float) -> str:
+        fused = t_s - state.last_downhole_s <= self.config.fused_timeout_s
+        return FUSED if fused else SURFACE_ONLY
+
+    def _record(self, state: FilterState) -> StepRecord:
+        return StepRecord(
+            k=state.k,
+            x_prior=state.x_prior,  # type: ignore[arg-type]
+            p_prior=state.p_prior,  # type: ignore[arg-type]
+            f=state.f,  # type: ignore[arg-type]
+            x_post=state.xa,  # type: ignore[arg-type]
+            p_post=state.p,  # type: ignore[arg-type]
+            tob_nm=state.tob_nm,
+            tob_grad=state.tob_grad,  # type: ignore[arg-type]
+            mode=self._mode(state, self._grid_t(state.k)),
+            surface_t_ns=state.surface_at_k,
+        )
+
+    def _predict_to(
+        self, state: FilterState, k_target: int, u_target: float
+    ) -> tuple[FilterState, list[StepRecord]]:
+        """Grid steps up to ``k_target``; the input ramps linearly to ``u_target``."""
+        records: list[StepRecord] = []
+        n_steps = k_target - state.k
+        if n_steps <= 0:
+            return state, records
+        q = self._q(state)
+        acc = dict(state.acc)
+        u_prev = state.u
+        for i in range(n_steps):
+            records.append(self._record(state))
+            u0 = u_prev + (u_target - u_prev) * i / n_steps
+            u1 = u_prev + (u_target - u_prev) * (i + 1) / n_steps
+            xa, aux, f, tob, grad = self.process.propagate(
+                state.xa,  # type: ignore[arg-type]
+                state.aux,  # type: ignore[arg-type]
+                self._grid_t(state.k),
+                u0,
+                u1,
+                state.wob_n,  # type: ignore[arg-type]
+            )
+            p_old = state.p
+            _, p = predict(state.xa, p_old, f, q)
+            acc = _accumulate(acc, self.process, xa, u1)
+            state = replace(
+                state,
+                k=state.k + 1,
+                xa=xa,
+                p=p,
+                aux=aux,
+                x_prior=xa,
+                p_prior=p,
+                f=f,
+                tob_nm=tob,
+                tob_grad=grad,
+                tob_p=p_old,
+                surface_at_k=(),
+            )
+        return replace(state, u=u_target, acc=acc), records
+
+    def _apply(
+        self, state: FilterState, s: Sample
+    ) -> tuple[FilterState, BitEstimate | None, list[StepRecord], list[str]]:
+        """Predict to a released sample and update with it."""
+        events: list[str] = []
+        if not state.started:
+            if s.wob_n is not None:
+                state = replace(state, wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
+            if s.stream != SURFACE:
+                return state, None, [], [f"before_surface_{s.stream}"]
+            if state.wob_n is None and self.config.wob_default_n is None:
+                return state, None, [], ["no_wob"]
+            state = self._initialize(state, s)
+        if s.t_s < self._grid_t(state.k) - 0.5 * self.config.dt_s:
+            return state, None, [], [f"stale_{s.stream}"]
+        k_target = max(state.k, round(s.t_s / self.config.dt_s))
+        u_target = s.u if s.u is not None else state.u
+        if s.wob_n is not None and (s.stream == SURFACE or not self._surface_wob(state)):
+            state = replace(state, wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
+        state, records = self._predict_to(state, k_target, u_target)
+        state, _nis, dof = self._update(state, s)
+        if s.stream == DOWNHOLE and dof > 0:
+            state = replace(state, last_downhole_s=s.t_s)
+        if s.stream == SURFACE:
+            interval = state.surface_interval_s
+            if state.last_surface_s is not None:
+                d = s.t_s - state.last_surface_s
+                interval = d if interval is None else 0.9 * interval + 0.1 * d
+            state = replace(
+                state,
+                last_surface_s=s.t_s,
+                surface_interval_s=interval,
+                surface_at_k=(*state.surface_at_k, s.t_ns),
+            )
+        state, problem = self._health(state, s.stream)
+        if problem:
+            events.append(f"reinit: {problem}")
+            state = self._reinitialize(state, s)
+        est = self._estimate(state, s, bool(problem)) if s.stream == SURFACE else None
+        return state, est, records, events
+
+    def _surface_wob(self, state: FilterState) -> bool:
+        return state.wob_from_surface
+
+    def _update(self, state: FilterState, s: Sample) -> tuple[FilterState, float, int]:
+        """Kalman update with the sample's channels (linear); returns its NIS and dof."""
+        proc = self.process
+        names = [c for c in s.values if c in proc.channels]
+        count, mean, sq = state.acc.get(s.stream, (0, None, None))
+        acc = dict(state.acc)
+        acc.pop(s.stream, None)
+        if not names:
+            return replace(state, acc=acc), 0.0, 0
+        h = np.array([proc.channels[c].h_x for c in names])
+        hu = np.array([proc.channels[c].h_u for c in names])
+        z = np.array([s.values[c] for c in names])
+        xa, p = state.xa, state.p
+        pred_now = h @ xa + hu * state.u  # type: ignore[operator]
+        extra = np.zeros(len(names))
+        if count and mean is not None:
+            # box-averaged channels: innovation against the mean along the trajectory since
+            # the stream's last sample, and its spread added to the noise
+            pred = np.array([mean[proc.index[c]] for c in names]) / count
+            var = np.array([sq[proc.index[c]] for c in names]) / count - pred**2
+            extra = np.maximum(var, 0.0)
+        else:
+            pred = pred_now
+        r = np.diag(np.array([self._noise_var(state, s.stream, c) for c in names]) + extra)
+        y = z - pred
+        s_mat = h @ p @ h.T + r
+        try:
+            nis = float(y @ np.linalg.solve(s_mat, y))
+        except np.linalg.LinAlgError:
+            nis = math.inf
+        x_new, p_new = update(xa, p, z - pred + pred_now - hu * state.u, r, h)
+        x_new, aux = self._stick_projection(x_new, state.aux)  # type: ignore[arg-type]
+        window = state.nis.get(s.stream, _Window()).add(nis, len(names), self.config.nis_window)
+        nis_all = dict(state.nis)
+        nis_all[s.stream] = window
+        state = replace(
+            state, xa=x_new, p=p_new, aux=aux, acc=acc, nis=nis_all, last_nis=(nis, len(names))
+        )
+        return state, nis, len(names)
+
+    def _stick_projection(self, xa: np.ndarray, aux: StepState) -> tuple[np.ndarray, StepState]:
+        """An update that takes the bit speed to or below zero puts it in stick (the bit
+        drills forward; the Stepper decides at the next step whether it breaks away)."""
+        w = float(xa[self.ib])
+        if w <= 0.0:
+            xa = xa.copy()
+            xa[self.ib] = 0.0
+            return xa, replace(aux, omega_bit_rad_s=0.0, stuck=True)
+        return xa, replace(aux, omega_bit_rad_s=w, stuck=False)
+
+    def _noise_var(self, state: FilterState, stream: str, channel: str) -> float:
+        c = self.config
+        sensor = float(c.noise.get(f"{stream}.{channel}", 0.0))
+        if channel.endswith("speed"):
+            model = c.model_error_speed * state.w_ref_rad_s
+        elif channel == "downhole_torque":
+            model = c.model_error_downhole_torque * state.t_ref_nm
+        else:
+            model = c.model_error * state.t_ref_nm
+        return sensor**2 + model**2
+
+    def _health(self, state: FilterState, stream: str) -> tuple[FilterState, str]:
+        """Finite covariance and NIS consistency; a problem names itself."""
+        p = state.p
+        if not (np.all(np.isfinite(state.xa)) and np.all(np.isfinite(p))):  # type: ignore[arg-type]
+            return state, "non-finite state or covariance"
+        if np.any(np.diag(p) < 0):  # type: ignore[arg-type]
+            return state, "negative variance"
+        w = state.nis.get(stream)
+        n = self.config.nis_window
+        if w is not None and len(w.values) >= n and w.mean > self.config.nis_reinit_factor * w.dof:
+            return state, f"{stream} NIS mean {w.mean:.3g} over {n} updates > " + (
+                f"{self.config.nis_reinit_factor:g} x dof {w.dof}"
+            )
+        return state, ""
+
+    def _reinitialize(self, state: FilterState, s: Sample) -> FilterState:
+        fresh = self._initialize(replace(state, started=False), s)
+        return replace(fresh, reinits=state.reinits + 1, k=state.k)
+
+    def _estimate(self, state: FilterState, s: Sample, reinit: bool) -> BitEstimate:
+        xa, p = state.xa, state.p
+        ib = self.ib
+        tob_var = float(state.tob_grad @ state.tob_p @ state.tob_grad)  # type: ignore[operator]
+        windows = {
+            name: Innovation(w.values[-1], w.dof, w.mean, len(w.values))
+            for name, w in state.nis.items()
+            if w.values
+        }
+        own = windows.get(SURFACE, Innovation(0.0, 0, 0.0, 0))
+        return BitEstimate(
+            t_ns=s.t_ns,
+            bit_rpm=float(xa[ib]) / RAD_S_PER_RPM,  # type: ignore[index]
+            bit_rpm_std=math.sqrt(max(float(p[ib, ib]), 0.0)) / RAD_S_PER_RPM,  # type: ignore[index]
+            tob_nm=state.tob_nm,
+            tob_nm_std=math.sqrt(max(tob_var, 0.0)),
+            mode=self._mode(state, s.t_s),
+            innovation=own,
+            sensors=windows,
+            resolved=self.resolves(state),
+            reinitialized=reinit,
+        )
+
+    def resolves(self, state: FilterState) -> bool:
+        """Whether the surface rate can resolve stick-slip (about ten samples a cycle)."""
+        interval = state.surface_interval_s
+        return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
+
+
+def _accumulate(
+    acc: dict[str, tuple[int, np.ndarray | None, np.ndarray | None]],
+    proc: ProcessModel,
+    xa: np.ndarray,
+    u: float,
+) -> dict[str, tuple[int, np.ndarray | None, np.ndarray | None]]:
+    """Add the predicted channels at one grid step to every stream's running mean."""
+    values = proc.h_all @ xa + proc.hu_all * u
+    out = {}
+    for stream in MEASURED:
+        count, s1, s2 = acc.get(stream, (0, None, None))
+        if s1 is None:
+            out[stream] = (1, values.copy(), values**2)
+        else:
+            out[stream] = (count + 1, s1 + values, s2 + values**2)  # type: ignore[operator]
+    return out

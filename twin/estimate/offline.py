@@ -1,0 +1,262 @@
+"""``twin estimate`` over an MCAP log: the same estimator as the live service, fed in log
+order (the order a replay publishes), with an optional score against ``truth``.
+
+The log's ``scenario`` record, when present, documents its acquisition; the filter takes
+from it what a deployment knows of its sensors: the noise of each channel (and encoder
+resolution) and the downhole tool's clock offset and drift against the surface clock.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from replay import codec
+from replay.mcaplog import Log, LogWriter, read_log
+from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
+from twin.estimate import EstimationError
+from twin.estimate.estimator import Estimator
+from twin.estimate.filter import MEASURED, BitEstimate, FilterConfig
+from twin.estimate.health import bit_state_fields, health_fields, smoothed_fields
+from twin.estimate.smoother import SmoothedEstimate
+from twin.physics.model import Model
+from twin.rig import LumpedChain, parse_rig
+
+SERVICE = "twin-estimate"
+
+
+def chain_of_log(log: Log) -> LumpedChain:
+    rec = log.metadata.get("rig")
+    if not rec or "text" not in rec:
+        raise EstimationError(f"{log.path}: no rig record in the log; pass --rig RIG.yaml")
+    return parse_rig(rec["text"], f"{log.path} (rig record)")
+
+
+def sensor_settings(settings_yaml: str) -> dict[str, Any]:
+    """FilterConfig fields from a scenario settings record: channel noise and clocks."""
+    try:
+        doc = yaml.safe_load(settings_yaml) or {}
+    except yaml.YAMLError as err:
+        raise EstimationError(f"scenario record: bad YAML: {err}") from err
+    noise: dict[str, float] = {}
+    for stream, fields in MEASURED.items():
+        spec = doc.get(stream) or {}
+        rate = float(spec.get("rate_hz") or 0.0)
+        channels = spec.get("channels") or {}
+        for fname, channel, factor in fields:
+            ch = channels.get(fname)
+            if not ch:
+                continue
+            std = float(ch.get("noise_std") or 0.0) * factor
+            ticks = ch.get("encoder_ticks_per_rev")
+            if ticks and rate > 0:
+                # speed from counts differenced over one period: two uniform roundings
+                std = math.hypot(std, 2 * math.pi / float(ticks) * rate / math.sqrt(6.0))
+            noise[f"{stream}.{channel}"] = std
+    down = doc.get(DOWNHOLE.name) or {}
+    return {
+        "noise": noise,
+        "downhole_clock_offset_s": float(down.get("clock_offset_s") or 0.0),
+        "downhole_clock_drift_ppm": float(down.get("clock_drift_ppm") or 0.0),
+    }
+
+
+def config_for_log(log: Log, base: FilterConfig) -> FilterConfig:
+    rec = log.metadata.get("scenario") or {}
+    if "settings" not in rec:
+        return base
+    found = sensor_settings(rec["settings"])
+    noise = {**found["noise"], **base.noise}
+    return replace(
+        base,
+        noise=noise,
+        downhole_clock_offset_s=base.downhole_clock_offset_s or found["downhole_clock_offset_s"],
+        downhole_clock_drift_ppm=base.downhole_clock_drift_ppm or found["downhole_clock_drift_ppm"],
+    )
+
+
+@dataclass(frozen=True)
+class Run:
+    estimates: tuple[BitEstimate, ...]
+    smoothed: tuple[SmoothedEstimate, ...]
+    counters: Mapping[str, int]
+    decoder_counts: Mapping[str, Mapping[str, int]]
+    resolved: bool
+    smoother_lag_s: float
+
+
+def run_log(
+    log: Log,
+    model: Model,
+    config: FilterConfig,
+    chain: LumpedChain | None = None,
+    out: str | Path | None = None,
+) -> Run:
+    """Estimate over a log in publication order; optionally write the estimates."""
+    chain = chain or chain_of_log(log)
+    est = Estimator(chain, model, config)
+    decoder = codec.Decoder(clock_ns=None)
+    estimates: list[BitEstimate] = []
+    smoothed: list[SmoothedEstimate] = []
+    topics = {SURFACE.name, DOWNHOLE.name}
+    for m in log.in_time_order():
+        if m.topic not in topics:
+            continue
+        msg = decoder.decode(m.topic, m.data)
+        if isinstance(msg, codec.Reject):
+            continue
+        step = est.push(msg)
+        estimates += step.estimates
+        smoothed += step.smoothed
+    step = est.finish()
+    estimates += step.estimates
+    smoothed += step.smoothed
+    resolved = est.filter.resolves(est.state)
+    if out is not None:
+        _write(out, log, est, estimates, smoothed, decoder, resolved)
+    return Run(
+        tuple(estimates),
+        tuple(smoothed),
+        dict(est.counters),
+        decoder.counts(),
+        resolved,
+        est.smoother_lag_s,
+    )
+
+
+def _write(
+    out: str | Path,
+    log: Log,
+    est: Estimator,
+    estimates: Sequence[BitEstimate],
+    smoothed: Sequence[SmoothedEstimate],
+    decoder: codec.Decoder,
+    resolved: bool,
+) -> None:
+    name = est.model.name
+    with LogWriter(out) as w:
+        for key in ("rig", "scenario"):
+            if key in log.metadata:
+                w.add_metadata(key, log.metadata[key])
+        w.add_metadata("model", {"name": name, "text": est.model.yaml_text()})
+        rows = [(e.t_ns, 0, BIT_STATE.name, bit_state_fields(e, name)) for e in estimates]
+        rows += [(s.t_ns, 1, BIT_STATE_SMOOTHED.name, smoothed_fields(s, name)) for s in smoothed]
+        rows.sort(key=lambda r: (r[0], r[1]))
+        for _, _, topic, fields in rows:
+            w.write_fields(topic, fields)
+        if estimates:
+            w.write_fields(
+                HEALTH.name,
+                health_fields(
+                    SERVICE,
+                    estimates[-1].t_ns,
+                    est.counters,
+                    decoder.counts(),
+                    resolved,
+                    est.filter.travel_s,
+                    est.state.surface_interval_s,
+                    finished=True,
+                ),
+            )
+
+
+# ----------------------------------------------------------------------- scoring
+
+
+def _truth(log: Log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = [json.loads(m.data) for m in log.of_topic(TRUTH.name)]
+    if not rows:
+        raise EstimationError(f"{log.path}: no truth topic to score against")
+    t = np.array([r["t_ns"] for r in rows], dtype=np.int64)
+    bit = np.array([r["bit_rpm"] for r in rows], dtype=float)
+    tob = np.array([np.nan if r["tob_nm"] is None else r["tob_nm"] for r in rows], dtype=float)
+    return t, bit, tob
+
+
+def _srpm(log: Log) -> float:
+    rows = [json.loads(m.data) for m in log.of_topic(SURFACE.name)]
+    vals = [r.get("setpoint_rpm") if r.get("setpoint_rpm") is not None else r["rpm"] for r in rows]
+    n = len(vals)
+    tail = np.array(vals[n // 10 :], dtype=float)  # past the start-up ramp
+    return float(np.mean(np.abs(tail))) if tail.size else math.nan
+
+
+def _metrics(
+    t_ns: np.ndarray,
+    bit: np.ndarray,
+    std: np.ndarray,
+    tob: np.ndarray,
+    tob_std: np.ndarray,
+    truth: tuple[np.ndarray, np.ndarray, np.ndarray],
+    srpm: float,
+) -> dict[str, float | int]:
+    tt, tbit, ttob = truth
+    x = (tt - tt[0]) / 1e9
+    xe = (t_ns - tt[0]) / 1e9
+    ref = np.interp(xe, x, tbit)
+    ref_tob = np.interp(xe, x, ttob)
+    err = bit - ref
+    out: dict[str, float | int] = {"n": int(err.size)}
+    if not err.size:
+        return out
+    rmse = float(np.sqrt(np.mean(err**2)))
+    out["bit_rpm_rmse"] = rmse
+    out["bit_rpm_rmse_pct_of_srpm"] = 100.0 * rmse / srpm
+    out["coverage_2sigma"] = float(np.mean(np.abs(err) <= 2.0 * std))
+    ok = np.isfinite(ref_tob)
+    if ok.any():
+        e_tob = tob[ok] - ref_tob[ok]
+        out["tob_rmse"] = float(np.sqrt(np.mean(e_tob**2)))
+        out["tob_coverage_2sigma"] = float(np.mean(np.abs(e_tob) <= 2.0 * tob_std[ok]))
+    return out
+
+
+def score(run: Run, log: Log, skip_s: float = 10.0) -> dict[str, Any]:
+    """RMSE and 2-sigma coverage against ``truth``, overall and per mode, for the filter
+    (``realtime``) and the smoother (``smoothed``); the first ``skip_s`` are left out."""
+    truth = _truth(log)
+    srpm = _srpm(log)
+    start = truth[0][0] + int(skip_s * 1e9)
+    result: dict[str, Any] = {
+        "srpm": srpm,
+        "skip_s": skip_s,
+        "stick_slip_resolved": run.resolved,
+        "smoother_lag_s": run.smoother_lag_s,
+        "reinitializations": int(run.counters.get("reinit", 0)),
+    }
+    for label, items in (("realtime", run.estimates), ("smoothed", run.smoothed)):
+        rows = [e for e in items if e.t_ns >= start]
+        t = np.array([e.t_ns for e in rows], dtype=np.int64)
+        cols = [np.array([getattr(e, f) for e in rows], dtype=float) for f in _FIELDS]
+        modes = np.array([e.mode for e in rows])
+        block: dict[str, Any] = {"all": _metrics(t, *cols, truth, srpm)}
+        for mode in sorted(set(modes.tolist())):
+            k = modes == mode
+            block[mode] = _metrics(t[k], *(c[k] for c in cols), truth, srpm)
+        result[label] = block
+    return result
+
+
+_FIELDS = ("bit_rpm", "bit_rpm_std", "tob_nm", "tob_nm_std")
+
+
+def estimate_file(
+    path: str | Path,
+    model: Model,
+    *,
+    chain: LumpedChain | None = None,
+    config: FilterConfig | None = None,
+    out: str | Path | None = None,
+    with_score: bool = False,
+) -> tuple[Run, dict[str, Any] | None]:
+    log = read_log(path)
+    cfg = config_for_log(log, config or FilterConfig())
+    run = run_log(log, model, cfg, chain, out)
+    return run, score(run, log) if with_score else None

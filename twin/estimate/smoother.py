@@ -1,0 +1,106 @@
+"""Fixed-lag Rauch-Tung-Striebel smoother over the filter's grid steps.
+
+The filter hands over one ``StepRecord`` per grid step (prior, Jacobian into it,
+posterior). Once ``lag + block`` records are buffered, one backward pass
+
+    G_k = P_k|k F_{k+1}^T P_{k+1|k}^-1
+    x_k|N = x_k|k + G_k (x_{k+1|N} - x_{k+1|k})
+    P_k|N = P_k|k + G_k (P_{k+1|N} - P_{k+1|k}) G_k^T
+
+smooths the oldest ``block`` records, each with at least ``lag`` steps of later data,
+and emits the estimates at their surface samples. Batching ``block`` records per pass
+keeps the cost at (lag + block) / block backward steps per grid step; the estimates come
+out between ``lag`` and ``lag + block`` steps late.
+
+The torque on bit of step k is the filter's TOB of that step corrected to first order
+with the smoothed state it was computed from (record k-1).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.estimate.filter import StepRecord
+from twin.units import RAD_S_PER_RPM
+
+
+@dataclass(frozen=True)
+class SmoothedEstimate:
+    t_ns: int
+    bit_rpm: float
+    bit_rpm_std: float
+    tob_nm: float
+    tob_nm_std: float
+    mode: str
+
+
+class FixedLagSmoother:
+    """Buffer of step records; ``push`` returns the estimates that became final."""
+
+    def __init__(self, lag_steps: int, bit_index: int, block_steps: int | None = None) -> None:
+        self.lag = max(1, int(lag_steps))
+        self.block = max(1, block_steps if block_steps is not None else self.lag // 2)
+        self.ib = bit_index
+        self._buf: deque[StepRecord] = deque()
+        self._before: tuple[np.ndarray, np.ndarray, StepRecord] | None = None
+
+    def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
+        out: list[SmoothedEstimate] = []
+        for r in records:
+            if self._buf and r.k != self._buf[-1].k + 1:
+                out += self.flush()  # a gap (re-initialization): start over
+                self._before = None
+            self._buf.append(r)
+            if len(self._buf) >= self.lag + self.block:
+                out += self._smooth(self.block)
+        return out
+
+    def flush(self) -> list[SmoothedEstimate]:
+        """Smooth and emit everything buffered (end of the data)."""
+        return self._smooth(len(self._buf))
+
+    def reset(self) -> None:
+        self._buf.clear()
+        self._before = None
+
+    def _smooth(self, count: int) -> list[SmoothedEstimate]:
+        if not self._buf:
+            return []
+        recs = list(self._buf)
+        n = len(recs)
+        xs = [np.empty(0)] * n
+        ps = [np.empty(0)] * n
+        xs[-1], ps[-1] = recs[-1].x_post, recs[-1].p_post
+        for j in range(n - 2, -1, -1):
+            r, nxt = recs[j], recs[j + 1]
+            try:
+                g = np.linalg.solve(nxt.p_prior, nxt.f @ r.p_post).T
+            except np.linalg.LinAlgError:
+                g = np.zeros_like(r.p_post)
+            xs[j] = r.x_post + g @ (xs[j + 1] - nxt.x_prior)
+            ps[j] = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
+        out = []
+        for j in range(count):
+            r = recs[j]
+            if r.surface_t_ns:
+                prev = (xs[j - 1], ps[j - 1], recs[j - 1]) if j > 0 else self._before
+                tob, tob_var = r.tob_nm, 0.0
+                if prev is not None:
+                    x_s, p_s, rec_prev = prev
+                    tob = r.tob_nm + float(r.tob_grad @ (x_s - rec_prev.x_post))
+                    tob_var = float(r.tob_grad @ p_s @ r.tob_grad)
+                w = float(xs[j][self.ib]) / RAD_S_PER_RPM
+                w_std = math.sqrt(max(float(ps[j][self.ib, self.ib]), 0.0)) / RAD_S_PER_RPM
+                for t_ns in r.surface_t_ns:
+                    out.append(
+                        SmoothedEstimate(t_ns, w, w_std, tob, math.sqrt(max(tob_var, 0.0)), r.mode)
+                    )
+        self._before = (xs[count - 1], ps[count - 1], recs[count - 1])
+        for _ in range(count):
+            self._buf.popleft()
+        return out

@@ -1,0 +1,1 @@
+"""Long-lived Zenoh services of the twin."""
