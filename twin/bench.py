@@ -30,13 +30,19 @@ OUTPUT_DT_S = 0.01
 RK45_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6)
 
 
-def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, Any]:
-    best, out = float("inf"), None
+def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
+    """Best wall time and best CPU time of this process over ``repeat`` calls.
+
+    CPU time is what "on one core" means and is not inflated by other work on the machine;
+    both are reported.
+    """
+    best_wall, best_cpu, out = float("inf"), float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+        best_cpu = min(best_cpu, time.process_time() - c0)
+        best_wall = min(best_wall, time.perf_counter() - w0)
+    return best_wall, best_cpu, out
 
 
 def _rms_pct(a: SimResult, ref: SimResult) -> float:
@@ -63,7 +69,7 @@ def bench_simulator(repeat: int = 3, rk45: bool = True) -> dict[str, Any]:
             record_every=round(OUTPUT_DT_S / dt),
         )
 
-    wall, ours = _best_time(lambda: run(DT_S), repeat)
+    wall, cpu, ours = _best_time(lambda: run(DT_S), repeat)
     reference = run(DT_S / 20)
     err = _rms_pct(ours, reference)
     rpm = ours.after(DURATION_S - 20).omega_bit_rad_s / RAD_S_PER_RPM
@@ -72,37 +78,45 @@ def bench_simulator(repeat: int = 3, rk45: bool = True) -> dict[str, Any]:
         "sim_duration_s": DURATION_S,
         "sim_dt_s": DT_S,
         "sim_wall_s": wall,
-        "sim_realtime_factor": DURATION_S / wall,
+        "sim_cpu_s": cpu,
+        "sim_realtime_factor": DURATION_S / cpu,
+        "sim_realtime_factor_wall": DURATION_S / wall,
         "sim_rms_error_vs_reference_pct": err,
         "sim_ss_pct": float((rpm.max() - rpm.min()) / (2 * SRPM_RPM) * 100),
     }
     if rk45:
         for rtol in RK45_RTOLS:
-            t0 = time.perf_counter()
-            base = simulate_reference(
-                chain,
-                model,
-                drive,
-                duration_s=DURATION_S,
-                start="rest",
-                method="RK45",
-                rtol=rtol,
-                atol=rtol * 1e-2,
-                output_dt_s=OUTPUT_DT_S,
+            rk_wall, rk_cpu, base = _best_time(
+                lambda rtol=rtol: simulate_reference(
+                    chain,
+                    model,
+                    drive,
+                    duration_s=DURATION_S,
+                    start="rest",
+                    method="RK45",
+                    rtol=rtol,
+                    atol=rtol * 1e-2,
+                    output_dt_s=OUTPUT_DT_S,
+                ),
+                1,
             )
-            rk_wall = time.perf_counter() - t0
             rk_err = _rms_pct(base, reference)
-            out.update(rk45_rtol=rtol, rk45_wall_s=rk_wall, rk45_rms_error_vs_reference_pct=rk_err)
+            out.update(
+                rk45_rtol=rtol,
+                rk45_wall_s=rk_wall,
+                rk45_cpu_s=rk_cpu,
+                rk45_rms_error_vs_reference_pct=rk_err,
+            )
             if rk_err <= err:
                 break
-        out["sim_speedup_vs_rk45"] = out["rk45_wall_s"] / wall
+        out["sim_speedup_vs_rk45"] = out["rk45_cpu_s"] / cpu
         out["rk45_matched_accuracy"] = out["rk45_rms_error_vs_reference_pct"] <= err
     return out
 
 
 def bench_modes(repeat: int = 5) -> dict[str, Any]:
     chain = load_rig(rig_path("field-5200m"))
-    wall, _ = _best_time(lambda: natural_frequencies(chain, "free", 6), repeat)
+    wall, _, _ = _best_time(lambda: natural_frequencies(chain, "free", 6), repeat)
     return {"modes_wall_s": wall, "modes_elements": chain.n_elements}
 
 
@@ -110,4 +124,200 @@ def run_all(quick: bool = False) -> dict[str, Any]:
     figures: dict[str, Any] = {}
     figures.update(bench_simulator(repeat=1 if quick else 3, rk45=not quick))
     figures.update(bench_modes())
+    figures.update(bench_estimator(duration_s=20.0 if quick else 60.0))
+    figures.update(bench_service(duration_s=6.0 if quick else 20.0))
+    figures.update(bench_alerts())
     return figures
+
+
+def _field_log(path: Any, duration_s: float) -> Any:
+    from replay.generator import GenerateSettings, generate
+
+    generate(GenerateSettings("field", duration_s=duration_s, seed=1, surface_hz=50.0), path)
+    return path
+
+
+def bench_estimator(duration_s: float = 30.0) -> dict[str, Any]:
+    """Per-message processing time of the twin's filter + smoother (field, 50 Hz surface
+    and downhole), as the service's worker runs it."""
+    import tempfile
+    from pathlib import Path
+
+    from replay import codec
+    from replay.mcaplog import read_log
+    from twin.estimate.estimator import Estimator
+    from twin.estimate.filter import FilterConfig
+    from twin.estimate.offline import config_for_log
+
+    with tempfile.TemporaryDirectory() as d:
+        log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
+    est = Estimator(
+        load_rig(rig_path("field-5200m")),
+        load_model(model_path("field-model1")),
+        config_for_log(log, FilterConfig()),
+    )
+    dec = codec.Decoder(clock_ns=None)
+    times = []
+    t_all = time.perf_counter()
+    for m in log.in_time_order():
+        if m.topic not in ("surface", "downhole"):
+            continue
+        msg = dec.decode(m.topic, m.data)
+        t0 = time.perf_counter()
+        est.push(msg)  # type: ignore[arg-type]
+        times.append(time.perf_counter() - t0)
+    wall = time.perf_counter() - t_all
+    ms = np.array(times) * 1e3
+    return {
+        "est_messages": len(times),
+        "est_processing_p50_ms": float(np.percentile(ms, 50)),
+        "est_processing_p99_ms": float(np.percentile(ms, 99)),
+        "est_realtime_factor": duration_s / wall,
+    }
+
+
+def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
+    """The live service on loopback: an in-process router, ``TwinService`` and a replay;
+    latency from the replay's publish of a surface sample to the receipt of its bit_state
+    at 1x (surface only, so no stream holds the reorder window), and whether it keeps up
+    at 20x (nothing dropped, a bit_state for every surface sample)."""
+    import socket
+    import tempfile
+    import threading
+    from pathlib import Path
+
+    from replay import codec
+    from replay.mcaplog import read_log
+    from replay.player import ReplaySettings, replay_log
+    from replay.topics import key
+    from replay.zenoh_io import ZenohSettings, open_session
+    from twin.estimate.filter import FilterConfig
+    from twin.services.twin_service import TwinService
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    router = open_session(ZenohSettings("router", listen=(endpoint,)))
+    out: dict[str, Any] = {}
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
+        n_surface = log.counts()["surface"]
+        for rate, label in ((1.0, "1x"), (20.0, "20x")):
+            rig_id = f"bench-{label}"
+            client = ZenohSettings("client", connect=(endpoint,))
+            svc_session, pub_session = open_session(client), open_session(client)
+            svc = TwinService(
+                svc_session,
+                rig_id,
+                load_rig(rig_path("field-5200m")),
+                model_path("field-model1"),
+                FilterConfig(use_downhole=False),
+                say=lambda _: None,
+                sensors_from_replay=False,
+            )
+            svc.start()
+            sent: dict[int, float] = {}
+            got: dict[int, float] = {}
+            lock = threading.Lock()
+            for m in log.of_topic("surface"):
+                sent[codec.parse("surface", m.data).t_ns] = 0.0  # type: ignore[union-attr]
+
+            def on_bit(sample: Any, got: dict[int, float] = got, lock: Any = lock) -> None:
+                t = time.perf_counter()
+                msg = codec.parse("bit_state", sample.payload.to_bytes())
+                with lock:
+                    got[msg.t_ns] = t  # type: ignore[union-attr]
+
+            sub = pub_session.declare_subscriber(key(rig_id, "bit_state"), on_bit)
+            pub_times: dict[int, float] = {}
+            # stamp the publish time of each surface sample through a matching subscriber
+            # on the publishing session (same process clock, no change to the player)
+
+            def on_surface(sample: Any, pub_times: dict[int, float] = pub_times) -> None:
+                msg = codec.parse("surface", sample.payload.to_bytes())
+                pub_times[msg.t_ns] = time.perf_counter()  # type: ignore[union-attr]
+
+            tap = pub_session.declare_subscriber(key(rig_id, "surface"), on_surface)
+            replay_log(
+                log,
+                pub_session,
+                ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=2.0),
+            )
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and len(got) < n_surface:
+                time.sleep(0.05)
+            lat = [got[t] - pub_times[t] for t in got if t in pub_times]
+            out[f"svc_{label}_bit_states"] = len(got)
+            out[f"svc_{label}_surface_samples"] = n_surface
+            out[f"svc_{label}_dropped"] = int(svc.counters["dropped_queue_full"])
+            out[f"svc_{label}_processing_p99_ms"] = svc.latency_percentile_s(99) * 1e3
+            if lat:
+                out[f"svc_{label}_e2e_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
+                out[f"svc_{label}_e2e_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
+            out[f"svc_{label}_kept_up"] = len(got) == n_surface and out[f"svc_{label}_dropped"] == 0
+            tap.undeclare()
+            sub.undeclare()
+            svc.stop()
+            svc_session.close()
+            pub_session.close()
+    finally:
+        router.close()
+    return out
+
+
+def bench_alerts() -> dict[str, Any]:
+    """Alert node on a generated Aberdeen log (stable, stick-slip at 20 rpm, stable, then a
+    +25 % formation change at 100 s): wall time per step, latency of each alert from the
+    sample that triggers it (the step that emits it), and the data-time delays against the
+    log's truth (stick-slip raise/clear in periods, formation change in s)."""
+    import tempfile
+    from pathlib import Path
+
+    from replay.codec import Decoder
+    from replay.generator import GenerateSettings, generate
+    from replay.mcaplog import read_log
+    from twin.alerts.node import NodeConfig, NodeState, step
+    from twin.alerts.offline import bit_radius_of, decoded, log_t0_ns, records
+    from twin.alerts.scoring import class_accuracy, episodes, truth_index
+    from twin.alerts.stickslip import StickSlipSettings
+
+    t_change = 100.0
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "alerts.mcap"
+        effect = ("formation_change", {"t": t_change, "mu_scale": 1.25})
+        generate(GenerateSettings("aberdeen-onoff", seed=1, effects=(effect,)), path)
+        log = read_log(path)
+    t0 = log_t0_ns(log)
+    messages = list(decoded([log], Decoder(clock_ns=None)))
+    state = NodeState(config=NodeConfig(bit_radius_m=bit_radius_of(log)))
+    step_s: list[float] = []
+    trigger_s: list[float] = []
+    alerts: list[dict[str, Any]] = []
+    for msg in messages:
+        start = time.perf_counter()
+        state, out = step(state, msg)
+        wall = time.perf_counter() - start
+        step_s.append(wall)
+        if out:
+            trigger_s.append(wall)
+            alerts.extend(out)
+    recs = records(alerts, t0)
+    truth = truth_index(log, t0)
+    (ep,) = episodes(truth)
+    ss = next(r for r in recs if r["kind"] == "stick_slip")
+    fc = [r for r in recs if r["kind"] == "formation_change"]
+    steps = np.array(step_s)
+    return {
+        "alerts_messages": len(messages),
+        "alerts_step_us_mean": float(steps.mean() * 1e6),
+        "alerts_step_us_p99": float(np.percentile(steps, 99) * 1e6),
+        "alerts_trigger_latency_us_max": float(max(trigger_s) * 1e6),
+        "alerts_ss_period_s": truth.period_s,
+        "alerts_ss_raise_delay_periods": (ss["t_raise_s"] - ep.onset_s) / truth.period_s,
+        "alerts_ss_clear_delay_periods": (ss["t_clear_s"] - ep.end_s) / truth.period_s,
+        "alerts_ss_class_accuracy": class_accuracy(
+            ss, truth, StickSlipSettings(), float(truth.t_s[-1])
+        ),
+        "alerts_formation_delay_s": fc[0]["t_raise_s"] - t_change if fc else None,
+    }

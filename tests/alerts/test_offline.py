@@ -1,0 +1,219 @@
+"""The alert node on generated MCAP logs with truth: stick-slip raise/clear timing and class
+accuracy, formation-change detection delay, no false alarms across set-point steps."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from replay import codec
+from replay.mcaplog import LogWriter, read_log
+from twin.alerts.node import AlertSettings, NodeConfig
+from twin.alerts.offline import log_t0_ns, run_offline
+from twin.alerts.scoring import class_accuracy, episodes, truth_index
+from twin.alerts.stickslip import StickSlipSettings, load_map
+
+MakeLog = Callable[..., Path]
+SS = StickSlipSettings()
+
+
+def _kind(records: list[dict], kind: str) -> list[dict]:
+    return [r for r in records if r["kind"] == kind]
+
+
+@pytest.mark.parametrize(
+    ("scenario", "seed"),
+    [("aberdeen-onoff", 1), ("aberdeen-onoff", 2), ("aberdeen-lab", 3), ("field", 1), ("field", 2)],
+)
+def test_stick_slip_raise_clear_and_class_against_truth(
+    make_log: MakeLog, scenario: str, seed: int
+) -> None:
+    path = make_log(scenario, seed)
+    log = read_log(path)
+    truth = truth_index(log, log_t0_ns(log))
+    eps = episodes(truth)
+    p = truth.period_s
+    end_of_log = float(truth.t_s[-1])
+    result = run_offline(path, NodeConfig())
+    ss = _kind(result.records, "stick_slip")
+    assert eps and len(ss) == len(eps), (eps, ss)  # one alert per episode: no flapping
+    for ep, rec in zip(eps, ss, strict=True):
+        assert rec["convention"] == "srpm"
+        assert rec["t_raise_s"] <= ep.onset_s + 2 * p, (rec["t_raise_s"], ep, p)
+        if ep.end_s < end_of_log - 2 * p:
+            assert rec["t_clear_s"] is not None
+            assert ep.end_s - p <= rec["t_clear_s"] <= ep.end_s + 2 * p, (rec["t_clear_s"], ep, p)
+        else:
+            assert rec["t_clear_s"] is None
+        assert class_accuracy(rec, truth, SS, end_of_log) >= 0.9
+        assert rec["evidence"]["period_s"] == pytest.approx(p, rel=0.25)
+    # stable stretches, a WOB step, RPM steps and stick-slip on/off: no formation alarm
+    assert _kind(result.records, "formation_change") == []
+
+
+@pytest.mark.parametrize(
+    ("t_change_s", "mu_scale", "seed"), [(100.0, 1.25, 3), (100.0, 0.8, 4), (105.0, 1.2, 5)]
+)
+def test_formation_change_detected_within_10_s(
+    make_log: MakeLog, t_change_s: float, mu_scale: float, seed: int
+) -> None:
+    effect = ("formation_change", {"t": t_change_s, "mu_scale": mu_scale})
+    path = make_log("aberdeen-onoff", seed, (effect,))
+    result = run_offline(path, NodeConfig())
+    (rec,) = _kind(result.records, "formation_change")
+    assert t_change_s < rec["t_raise_s"] <= t_change_s + 10.0
+    ev = rec["evidence"]
+    assert "mu" in ev["changed"]
+    assert ev["quantities"]["mu_change_pct"] == pytest.approx((mu_scale - 1) * 100, abs=5)
+    assert ev["confidence"] >= 0.9
+    assert t_change_s - 1.0 <= ev["t_change_s"] <= rec["t_raise_s"]
+    if rec["t_clear_s"] is not None:  # cleared once the new formation is learnt
+        assert rec["t_clear_s"] > rec["t_raise_s"]
+        assert ev["learnt"]["mu_after"] == pytest.approx(ev["quantities"]["mu_after"], rel=0.05)
+    assert len(_kind(result.records, "stick_slip")) == 1  # the schedule's own episode
+
+
+def test_cli_prints_the_scorable_json_list(make_log: MakeLog) -> None:
+    path = make_log("aberdeen-onoff", 3, (("formation_change", {"t": 100.0, "mu_scale": 1.25}),))
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "twin",
+            "alerts",
+            "--offline",
+            str(path),
+            "--json",
+            "--convention",
+            "mean",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert {r["kind"] for r in out} == {"stick_slip", "formation_change"}
+    for r in out:
+        assert set(r) >= {
+            "kind",
+            "t_raise_s",
+            "t_clear_s",
+            "severity",
+            "ss_pct",
+            "convention",
+            "evidence",
+        }
+    (ss,) = [r for r in out if r["kind"] == "stick_slip"]
+    assert ss["convention"] == "mean" and ss["severity"] in ("moderate", "severe")
+    assert "downhole: 12000 accepted" in done.stderr
+
+
+def test_bad_cli_input_is_a_clear_error(tmp_path: Path) -> None:
+    bad = tmp_path / "map.json"
+    bad.write_text("{")
+    done = subprocess.run(
+        [sys.executable, "-m", "twin", "alerts", "--offline", str(tmp_path / "none.mcap")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 2 and "none.mcap: cannot read" in done.stderr
+
+
+def _estimates_from_truth(src: Path, out: Path) -> None:
+    """A bit_state log as a perfect estimator would give it (the truth, on its clock)."""
+    with LogWriter(out) as w:
+        for m in read_log(src).of_topic("truth"):
+            t = json.loads(m.data)
+            w.write_fields(
+                "bit_state",
+                {
+                    "t_ns": t["t_ns"],
+                    "bit_rpm": t["bit_rpm"],
+                    "bit_rpm_std": 0.1,
+                    "tob_nm": t["tob_nm"],
+                    "tob_nm_std": 0.01,
+                    "mode": "fused",
+                    "innovation": {"nis": 1.0, "dof": 2},
+                },
+            )
+
+
+@pytest.mark.parametrize("source", ["bit_state", "auto"])
+def test_estimates_drive_the_node(make_log: MakeLog, tmp_path: Path, source: str) -> None:
+    path = make_log("aberdeen-onoff", 4, (("formation_change", {"t": 100.0, "mu_scale": 0.8}),))
+    est = tmp_path / "est.mcap"
+    _estimates_from_truth(path, est)
+    config = NodeConfig(AlertSettings(bit_source=source))
+    result = run_offline(path, config, estimates=est)
+    assert result.counts["bit_state"]["accepted"] == 12000
+    (ss,) = _kind(result.records, "stick_slip")
+    assert 52.0 < ss["t_raise_s"] < 56.0 and 81.0 < ss["t_clear_s"] < 85.0
+    (fc,) = _kind(result.records, "formation_change")
+    assert 100.0 < fc["t_raise_s"] <= 110.0
+
+
+def test_damaged_messages_are_counted_not_fatal(make_log: MakeLog, tmp_path: Path) -> None:
+    src = read_log(make_log("aberdeen-onoff", 1))
+    out = tmp_path / "damaged.mcap"
+    with LogWriter(out) as w:
+        for i, m in enumerate(src.in_time_order()):
+            w.write(m.topic, m.log_time_ns, m.data)
+            if m.topic == "downhole" and i % 500 == 0:
+                w.write("downhole", m.log_time_ns + 1, b"{not json")
+                w.write("downhole", m.log_time_ns + 2, b'{"t_ns": 5, "rpm": 1e9}')
+                old = {**json.loads(m.data), "t_ns": m.log_time_ns - 10**9}
+                w.write("downhole", m.log_time_ns + 3, json.dumps(old).encode())  # backwards
+    result = run_offline(out, NodeConfig())
+    c = result.counts["downhole"]
+    assert (
+        c["malformed"] > 0
+        and c.get("impossible", 0) + c.get("schema", 0) > 0
+        and c["backwards"] > 0
+    )
+    assert c["accepted"] == 12000
+    (ss,) = _kind(result.records, "stick_slip")
+    assert 52.0 < ss["t_raise_s"] < 56.0
+
+
+def test_alert_messages_follow_the_schema(make_log: MakeLog) -> None:
+    path = make_log("aberdeen-onoff", 3, (("formation_change", {"t": 100.0, "mu_scale": 1.25}),))
+    result = run_offline(path, NodeConfig(AlertSettings(stick_slip=replace(SS, update_every_s=5))))
+    states = [(a["kind"], a["state"]) for a in result.alerts]
+    assert ("stick_slip", "raised") in states and ("stick_slip", "updated") in states
+    assert ("stick_slip", "cleared") in states and ("formation_change", "cleared") in states
+    for a in result.alerts:
+        assert codec.check_fields("alert", a) is None, a
+        assert a["t_raise_ns"] <= a["t_ns"]
+
+
+def test_stick_slip_alert_advises_from_the_stability_map(make_log: MakeLog, tmp_path: Path) -> None:
+    smap = tmp_path / "map.json"
+    smap.write_text(
+        json.dumps(
+            {
+                "srpm_rpm": [20.0, 40.0, 54.0, 70.0],
+                "wob_n": [180.0, 260.0],
+                "ss_pct": [[120.0, 60.0, 2.0, 1.0], [150.0, 110.0, 3.0, 1.0]],
+                "convention": "srpm",
+            }
+        )
+    )
+    result = run_offline(make_log("aberdeen-onoff", 1), NodeConfig(stability_map=load_map(smap)))
+    raised = next(a for a in result.alerts if a["kind"] == "stick_slip")
+    assert raised["state"] == "raised" and raised["metrics"]["srpm_rpm"] == 20.0
+    adv = raised["advice"]
+    assert adv[0]["action"] == "raise_rpm" and adv[0]["srpm_rpm"] == 54.0
+    assert adv[0]["wob_n"] == 260.0 and adv[0]["ss_pct"] < 25
+    assert "raise RPM to 54" in raised["message"]
+    (rec,) = _kind(result.records, "stick_slip")
+    assert rec["evidence"]["advice"]  # the latest advice travels with the record

@@ -1,0 +1,185 @@
+"""The alert node on a log: the same steps as the service, and a scorable alert list.
+
+Messages of the log (and of an estimates log with ``bit_state``) go through a validating
+``replay.codec.Decoder`` in sample-time order; rejected ones are counted, never fatal. Each
+alert instance becomes one record::
+
+    {kind, id, t_raise_s, t_clear_s, severity, ss_pct, convention, evidence}
+
+Times are seconds from the log's start (the scenario's ``t0_ns`` when the log carries a
+scenario record, else its first message); ``t_clear_s`` is null while the alert is active.
+A stick-slip record's severity is the highest class it reached and ``ss_pct`` its peak
+index; ``evidence.classes`` lists ``[t_s, class, ss_pct]`` at the raise, every update and
+the clear. A formation record has severity ``warning`` and its evidence gives the change
+time and depth, the quantities before and after, which changed, and the confidence.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from replay import LogError
+from replay.codec import Decoder, Message, format_counts
+from replay.mcaplog import Log, read_log
+from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
+from twin.alerts import AlertError
+from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
+from twin.alerts.stickslip import CLASSES
+from twin.errors import TwinError
+from twin.rig import parse_rig
+
+INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
+
+
+@dataclass(frozen=True)
+class OfflineResult:
+    alerts: list[dict[str, Any]]  # every alert message, in order
+    records: list[dict[str, Any]]  # one per alert instance
+    counts: dict[str, dict[str, int]]  # decoder counts per topic
+    t0_ns: int
+
+    def report(self) -> str:
+        return format_counts(self.counts)
+
+
+def log_t0_ns(log: Log) -> int:
+    """The scenario's t0 when recorded, else the first message time."""
+    settings = log.metadata.get(META_SCENARIO, {}).get("settings")
+    if settings:
+        try:
+            t0 = yaml.safe_load(settings).get("t0_ns")
+        except (yaml.YAMLError, AttributeError):
+            t0 = None
+        if isinstance(t0, int):
+            return t0
+    if not log.messages:
+        raise AlertError(f"{log.path}: the log holds no messages")
+    return min(m.log_time_ns for m in log.messages)
+
+
+def bit_radius_of(log: Log) -> float | None:
+    """The bit radius of the log's ``rig`` record, if it has one."""
+    text = log.metadata.get(META_RIG, {}).get("text")
+    if not text:
+        return None
+    try:
+        return parse_rig(text, f"{log.path} (rig record)").bit_radius_m
+    except TwinError as err:
+        raise AlertError(f"{log.path}: unusable rig record: {err}") from err
+
+
+def decoded(logs: list[Log], decoder: Decoder) -> Iterator[Message]:
+    """The node's input messages of ``logs`` merged in sample-time order, validated (the
+    rejects are counted by ``decoder``)."""
+    streams = [
+        [(m.log_time_ns, i, m.topic, m.data) for m in log.in_time_order() if m.topic in INPUTS]
+        for i, log in enumerate(logs)
+    ]
+    for _, _, topic, data in heapq.merge(*streams):
+        msg = decoder.decode(topic, data)
+        if isinstance(msg, Message):
+            yield msg
+
+
+def run_offline(
+    log_path: str | Path,
+    config: NodeConfig,
+    estimates: str | Path | None = None,
+) -> OfflineResult:
+    """Run the node over a log (plus an optional estimates log) and collect its alerts.
+
+    Without a bit radius in ``config`` the log's rig record gives it.
+    """
+    log = read_log(log_path)
+    logs = [log]
+    if estimates is not None:
+        est = read_log(estimates)
+        if not any(m.topic == BIT_STATE.name for m in est.messages):
+            raise LogError(f"{estimates}: holds no {BIT_STATE.name} messages")
+        logs.append(est)
+    if config.bit_radius_m is None:
+        config = replace(config, bit_radius_m=bit_radius_of(log))
+    t0 = log_t0_ns(log)
+    decoder = Decoder(clock_ns=None)
+    state = NodeState(config=config)
+    alerts: list[dict[str, Any]] = []
+    for msg in decoded(logs, decoder):
+        state, out = step(state, msg)
+        alerts.extend(out)
+    return OfflineResult(alerts, records(alerts, t0), decoder.counts(), t0)
+
+
+def records(alerts: list[dict[str, Any]], t0_ns: int) -> list[dict[str, Any]]:
+    """One scorable record per alert instance (see module doc)."""
+    by_id: dict[str, dict[str, Any]] = {}
+
+    def rel(t_ns: int) -> float:
+        return (t_ns - t0_ns) * 1e-9
+
+    for a in alerts:
+        rec = by_id.get(a["id"])
+        if rec is None:
+            rec = by_id[a["id"]] = {
+                "kind": a["kind"],
+                "id": a["id"],
+                "t_raise_s": rel(a["t_raise_ns"]),
+                "t_clear_s": None,
+                "severity": None,
+                "ss_pct": None,
+                "convention": a.get("convention"),
+                "evidence": {},
+            }
+        if a["state"] == "cleared":
+            rec["t_clear_s"] = rel(a["t_ns"])
+        if a["kind"] == FORMATION_CHANGE:
+            _formation_evidence(rec, a, rel)
+        else:
+            _stick_slip_evidence(rec, a, rel)
+    return list(by_id.values())
+
+
+def _stick_slip_evidence(
+    rec: dict[str, Any], a: dict[str, Any], rel: Callable[[int], float]
+) -> None:
+    m = a["metrics"]
+    ev = rec["evidence"]
+    ev.setdefault("classes", []).append([rel(a["t_ns"]), a["ss_class"], m["ss_pct"]])
+    if a["state"] != "cleared":
+        peak = CLASSES.index(a["ss_class"])
+        if rec["severity"] is None or peak > CLASSES.index(rec["severity"]):
+            rec["severity"] = a["ss_class"]
+        rec["ss_pct"] = max(rec["ss_pct"] or 0.0, m["ss_pct"])
+        ev.update({k: v for k, v in m.items() if k != "ss_pct"})
+        if "advice" in a:
+            ev["advice"] = a["advice"]
+    ev["depth_m"] = a.get("depth_m")
+
+
+def _formation_evidence(
+    rec: dict[str, Any], a: dict[str, Any], rel: Callable[[int], float]
+) -> None:
+    m = a["metrics"]
+    ev = rec["evidence"]
+    if a["state"] == "raised":
+        rec["severity"] = a["severity"]
+        ev.update(
+            t_change_s=rel(a["t_ns"]) - m["change_age_s"],
+            depth_m=a.get("depth_m"),
+            confidence=m["confidence"],
+            changed=a.get("changed", []),
+            quantities={k: v for k, v in m.items() if k not in ("confidence", "change_age_s")},
+            message=a["message"],
+        )
+    else:
+        ev["learnt"] = {k: v for k, v in m.items() if k.endswith("_after")}
+
+
+def dumps(result: OfflineResult) -> str:
+    return json.dumps(result.records, indent=1)

@@ -1,0 +1,176 @@
+"""``twin alerts --rig-id R``: the alert node as a long-lived Zenoh service.
+
+Subscribes to ``drill/R/twin/bit_state``, ``drill/R/surface`` and ``drill/R/downhole``;
+the Zenoh callbacks only enqueue the raw payloads (bounded queue, the oldest sample dropped
+when full), one worker thread decodes (``replay.codec.Decoder``, rejects counted), steps the
+node and publishes every alert on ``drill/R/alerts``. A liveliness token
+``drill/R/alive/alerts`` lives while the service runs, and ``drill/R/health/alerts``
+reports the counters every ``health_every_s``. No input stops the service: a message the
+decoder refuses is counted, an error in a step is counted and reported, and the service
+goes on.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import sys
+import threading
+import time
+import traceback
+from collections import Counter
+from collections.abc import Callable, Sequence
+
+import zenoh
+
+from replay import codec
+from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, key, meta_key
+from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
+from twin.alerts.node import NodeConfig, NodeState, step
+from twin.errors import TwinError
+from twin.rig import parse_rig
+from twin.services.twin_service import liveliness_key
+
+SERVICE = "alerts"
+INPUTS = (BIT_STATE.name, SURFACE.name, DOWNHOLE.name)
+QUEUE_SIZE = 100_000
+HEALTH_EVERY_S = 1.0
+
+
+class AlertService:
+    def __init__(
+        self,
+        session: zenoh.Session,
+        rig_id: str,
+        config: NodeConfig,
+        say: Callable[[str], None] = print,
+        queue_size: int = QUEUE_SIZE,
+    ) -> None:
+        self._session = session
+        self._rig = rig_id
+        self._state = NodeState(config=config)
+        self._say = say
+        self._queue: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=queue_size)
+        self._ready = threading.Condition()
+        self._counters: Counter[str] = Counter()
+        self._decoder = codec.Decoder()
+        self._started = time.monotonic()
+
+    def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            with self._ready:
+                if len(self._queue) == self._queue.maxlen:
+                    self._counters["dropped"] += 1
+                self._queue.append((topic, sample.payload.to_bytes()))
+                self._ready.notify()
+
+        return on_sample
+
+    def run(self, stop: threading.Event) -> dict[str, int]:
+        s = self._session
+        subs = [s.declare_subscriber(key(self._rig, t), self._callback(t)) for t in INPUTS]
+        pub = s.declare_publisher(
+            key(self._rig, ALERT.name),
+            encoding=json_encoding(ALERT.schema_name),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        health = s.declare_publisher(
+            key(self._rig, HEALTH.name, SERVICE), encoding=json_encoding(HEALTH.schema_name)
+        )
+        token = s.liveliness().declare_token(liveliness_key(self._rig, SERVICE))
+        self._say(f"alerts service ready: drill/{self._rig}/alerts")
+        next_health = time.monotonic()
+        try:
+            while not stop.is_set():
+                for topic, payload in self._take():
+                    self._handle(topic, payload, pub)
+                if time.monotonic() >= next_health:
+                    health.put(codec.encode(HEALTH.name, self._health("ok")))
+                    next_health = time.monotonic() + HEALTH_EVERY_S
+            for topic, payload in self._take(wait_s=0.0):
+                self._handle(topic, payload, pub)
+            health.put(codec.encode(HEALTH.name, self._health("finished")))
+        finally:
+            token.undeclare()
+            for sub in subs:
+                sub.undeclare()
+            pub.undeclare()
+            health.undeclare()
+        return dict(self._counters)
+
+    def _take(self, wait_s: float = 0.1) -> list[tuple[str, bytes]]:
+        with self._ready:
+            if not self._queue and wait_s > 0:
+                self._ready.wait(wait_s)
+            items = list(self._queue)
+            self._queue.clear()
+        return items
+
+    def _handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
+        self._counters["received"] += 1
+        msg = self._decoder.decode(topic, payload)
+        if isinstance(msg, codec.Reject):
+            self._counters[f"rejected_{msg.reason}"] += 1
+            return
+        try:
+            self._state, alerts = step(self._state, msg)
+        except Exception:  # the service outlives any input: count it, say it, go on
+            self._counters["errors"] += 1
+            self._say(f"error on a {topic} message:\n{traceback.format_exc()}")
+            return
+        for alert in alerts:
+            pub.put(codec.encode(ALERT.name, alert))
+            self._counters[f"published_{ALERT.name}"] += 1
+            self._say(f"{alert['state']} {alert['kind']}: {alert['message']}")
+
+    def _health(self, status: str) -> dict[str, object]:
+        if status == "ok" and self._counters["errors"]:
+            status = "degraded"
+        return {
+            "t_ns": time.time_ns(),
+            "service": SERVICE,
+            "status": status,
+            "counters": dict(self._counters),
+            "uptime_s": time.monotonic() - self._started,
+        }
+
+
+def rig_radius(session: zenoh.Session, rig_id: str, timeout_s: float = 1.0) -> float | None:
+    """Bit radius from the rig description served on ``drill/R/meta/rig``, if any."""
+    try:
+        replies = list(session.get(meta_key(rig_id, "rig"), timeout=timeout_s))
+    except zenoh.ZError:
+        return None
+    for reply in replies:
+        if reply.ok is None:
+            continue
+        try:
+            text = json.loads(reply.ok.payload.to_bytes())["text"]
+            return parse_rig(text, f"{meta_key(rig_id, 'rig')}").bit_radius_m
+        except (ValueError, KeyError, TypeError, TwinError):
+            continue
+    return None
+
+
+def serve(
+    rig_id: str,
+    connect: Sequence[str] | None,
+    config_file: str | None,
+    make_config: Callable[[float | None], NodeConfig],
+) -> int:
+    """Run the service until SIGTERM/SIGINT; ``make_config`` gets the served bit radius."""
+    say = lambda text: print(text, flush=True)  # noqa: E731
+    session, how = open_service_session(connect, config_file)
+    try:
+        say(how)
+        config = make_config(rig_radius(session, rig_id))
+        if config.bit_radius_m is None:
+            say("no rig description (--rig or drill/R/meta/rig): mu reported as TOB/WOB")
+        with stop_on_signals() as stop:
+            counters = AlertService(session, rig_id, config, say).run(stop)
+        say("alerts service stopped: " + json.dumps(counters, sort_keys=True))
+    finally:
+        session.close()
+    sys.stdout.flush()
+    return 0
