@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean system-deps
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -18,11 +18,15 @@ demo: $(STAMP)
 	  --model twin/data/models/field-model1.yaml --srpm 120 --wob 244.2e3 --duration 60 \
 	  --start rest --plot $(OUT)/field-stick-slip.png
 
+# Headless Chromium renders the diagnosis report in tests/diagnose (Debian package; root).
+system-deps:
+	command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
+
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-test: lint
+test: system-deps lint
 	$(VENV)/bin/pytest -q
 
 bench: $(STAMP)
