@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: demo test lint bench clean system-deps
+.PHONY: demo test test-all lint bench clean system-deps
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -26,7 +26,12 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# CI and `make test` leave out the extra-seed acceptance runs marked slow; `make test-all`
+# runs them too.
 test: system-deps lint
+	$(VENV)/bin/pytest -q -m "not slow"
+
+test-all: system-deps lint
 	$(VENV)/bin/pytest -q
 
 bench: $(STAMP)

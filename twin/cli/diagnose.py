@@ -1,0 +1,79 @@
+"""``twin diagnose``: compare a model with a log, show where it fails, find the missing
+effect (and, with ``--ladder``, add the suggestions while the error falls)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "diagnose", help="compare a model with a log and find the missing physical effect"
+    )
+    p.add_argument("log", help="MCAP log (twin generate, twin import, twin record)")
+    p.add_argument("--model", required=True, help="model YAML")
+    p.add_argument("--rig", default=None, help="rig YAML (default: the log's rig record)")
+    p.add_argument("--out", required=True, help="directory for diagnosis.json and report.html")
+    p.add_argument("--window", default=None, metavar="S:E", help="analysis window, s of log")
+    p.add_argument("--ladder", action="store_true", help="add the best suggestions one by one")
+    p.add_argument(
+        "--residual",
+        choices=("arx",),
+        default=None,
+        help="also fit a non-physical residual model (reported separately)",
+    )
+    p.add_argument(
+        "--effects",
+        default=None,
+        metavar="NAME,...",
+        help="candidate effects (default: every registered effect not in the model)",
+    )
+    p.add_argument("--dt", type=float, default=None, help="simulation step, s (default: auto)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="processes fitting candidates in parallel (default: up to 2)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from twin.diagnose.diagnosis import run_diagnosis
+    from twin.diagnose.report import write_report
+    from twin.diagnose.setup import load_case
+
+    case = load_case(args.log, args.model, args.rig, args.window, args.dt)
+    include = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
+    dg = run_diagnosis(
+        case.meas,
+        case.chain,
+        case.model,
+        case.windows,
+        case.dt_s,
+        with_ladder=args.ladder,
+        residual=args.residual,
+        include=include,
+        jobs=args.jobs,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = dg.to_dict()
+    (out / "diagnosis.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    write_report(dg, data, out / "report.html")
+    print(data["verdict"])
+    for i, s in enumerate(data["suggestions"], 1):
+        print(
+            f"  {i}. {s['effect']}: {s['channel']} RMSE {s['rmse_before']:.4g} -> "
+            f"{s['rmse_after']:.4g} ({s['reduction_pct']:.0f} %), params "
+            + ", ".join(f"{k}={v['value']:.4g}" for k, v in s["fitted"].items())
+        )
+    for r in data.get("ladder", []):
+        print(
+            f"  ladder {r['model']}: validation error {r['validation_cost']:.4g} "
+            f"({r['reduction_pct_vs_base']:.0f} % below base)"
+        )
+    print(f"wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
+    return 0

@@ -1,0 +1,219 @@
+"""A log as the diagnosis sees it: measured channels in SI on one time axis, and the inputs
+that drive the model.
+
+Channels are keyed by the simulator output they are compared with (``SimResult`` names).
+Streams are put on a common clock with the clock offsets and drifts the log's scenario
+record documents (a generated log); a real log carries none, and a constant lag between
+its streams is what the ``sensor_delay`` effect describes. Time 0 is the generator's t0
+when the log has one (the run started from rest there), else the first sample.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from replay.mcaplog import read_log
+from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
+from twin.diagnose import DiagnosisError
+from twin.errors import TwinError
+from twin.rig import LumpedChain, parse_rig
+from twin.units import RAD_S_PER_RPM
+
+# Downhole channels pass through the model's sensor effects before they are compared.
+DOWNHOLE_CHANNELS = ("omega_bit_rad_s", "downhole_torque_nm", "tob_nm", "wob_n")
+# As a model input only the slow part of a WOB channel is used, a centred moving average:
+# over 1 s for a surface WOB (sensor noise only), over 5 s for a WOB measured at the bit,
+# which also carries the bit's own modulation (lobes, axial coupling) at a few tenths of Hz
+# and up.
+WOB_SMOOTH_SURFACE_S = 1.0
+WOB_SMOOTH_DOWNHOLE_S = 5.0
+UNITS = {
+    "omega_top_rad_s": "rad/s",
+    "omega_bit_rad_s": "rad/s",
+    "surface_torque_nm": "N·m",
+    "motor_torque_nm": "N·m",
+    "downhole_torque_nm": "N·m",
+    "tob_nm": "N·m",
+    "wob_n": "N",
+}
+
+
+@dataclass(frozen=True)
+class Series:
+    t_s: np.ndarray
+    y: np.ndarray
+
+    def within(self, t0_s: float, t1_s: float) -> Series:
+        keep = (self.t_s >= t0_s) & (self.t_s <= t1_s)
+        return Series(self.t_s[keep], self.y[keep])
+
+
+@dataclass(frozen=True)
+class Measured:
+    """Measured channels (compared with the model) and drive inputs, SI units."""
+
+    source: str
+    channels: dict[str, Series]
+    top_speed: Series | None  # measured surface speed, rad/s
+    setpoint: Series | None  # top-drive speed set point, rad/s
+    motor_torque: Series | None  # N·m
+    wob_input: Series  # applied WOB, N (smoothed)
+    wob_input_noise_n: float  # white-noise level of the raw WOB channel the input came from
+    phi_bit: Series | None  # bit angle from the bit speed, rad
+    wob_smooth_s: float = WOB_SMOOTH_SURFACE_S
+    rig: LumpedChain | None = None  # the rig record of the log, when it has one
+    truth_model_yaml: str | None = None  # a generated log's truth (for tests and reports)
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def t_end_s(self) -> float:
+        return max(float(s.t_s[-1]) for s in self.channels.values())
+
+    @property
+    def t_start_s(self) -> float:
+        return min(float(s.t_s[0]) for s in self.channels.values())
+
+
+def _clock(settings: dict[str, Any], stream: str) -> tuple[float, float]:
+    spec = settings.get(stream) or {}
+    return float(spec.get("clock_offset_s", 0.0)), float(spec.get("clock_drift_ppm", 0.0))
+
+
+def _columns(
+    messages: list[Any], fields: tuple[str, ...], t0_ns: int, clock: tuple[float, float]
+) -> dict[str, Series]:
+    """Per field: the samples where it is a number, on the common clock (s)."""
+    offset_s, drift_ppm = clock
+    rows = [json.loads(m.data) for m in messages]
+    stamps = np.array([m.log_time_ns - t0_ns for m in messages], dtype=np.int64)
+    t = (stamps * 1e-9 - offset_s) / (1.0 + drift_ppm * 1e-6)
+    out: dict[str, Series] = {}
+    for f in fields:
+        vals = np.array(
+            [
+                float(r[f])
+                if isinstance(r.get(f), int | float) and "spike" not in r.get("flags", ())
+                else np.nan
+                for r in rows
+            ]
+        )
+        ok = np.isfinite(vals)
+        if ok.sum() >= 2:
+            out[f] = Series(t[ok], vals[ok])
+    return out
+
+
+def smooth(s: Series, span_s: float) -> Series:
+    dt = float(np.median(np.diff(s.t_s)))
+    n = max(1, round(span_s / dt))
+    if n >= s.y.size:
+        return Series(s.t_s, np.full_like(s.y, s.y.mean()))
+    kernel = np.ones(n) / n
+    pad = np.concatenate([np.full(n // 2, s.y[0]), s.y, np.full(n - 1 - n // 2, s.y[-1])])
+    return Series(s.t_s, np.convolve(pad, kernel, mode="valid"))
+
+
+def noise_std(y: np.ndarray) -> float:
+    """White-noise level of a sampled channel: MAD of its second differences / sqrt 6 (exact
+    for white noise on a signal smooth over three samples, robust to the few sharp
+    stick-slip transitions); for a quantized channel (encoder counts, mostly zero second
+    differences) their plain RMS / sqrt 6."""
+    if y.size < 5:
+        return 0.0
+    d2 = np.diff(y, 2)
+    robust = float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / math.sqrt(6.0))
+    return robust if robust > 0 else float(np.sqrt(np.mean(d2**2) / 6.0))
+
+
+def _phi(s: Series) -> Series:
+    """Bit angle from sampled speeds. A sample is the mean speed over the interval that ends
+    at it (box-averaged sensor, encoder counts differenced), so the angle advances by the
+    sample times its interval, exactly; a trapezoid would lag by half a sample."""
+    phi = np.concatenate([[0.0], np.cumsum(s.y[1:] * np.diff(s.t_s))])
+    return Series(s.t_s, phi)
+
+
+def load_measured(path: str | Path, torque_source: str | None = None) -> Measured:
+    """Read an MCAP log (``replay.mcaplog.read_log``) into measured channels and inputs.
+
+    ``torque_source`` names the model channel the downhole torque is compared with
+    (``tob_nm`` or ``downhole_torque_nm``); by default the log's scenario record says, else
+    a lumped rig (a lab rig with its sensor at the bit) means ``tob_nm``.
+    """
+    log = read_log(path)
+    meta = log.metadata
+    settings: dict[str, Any] = {}
+    truth_yaml = None
+    if META_SCENARIO in meta:
+        truth_yaml = meta[META_SCENARIO].get("truth_model")
+        if meta[META_SCENARIO].get("settings"):
+            settings = yaml.safe_load(meta[META_SCENARIO]["settings"]) or {}
+    rig = None
+    if META_RIG in meta and meta[META_RIG].get("text"):
+        try:
+            rig = parse_rig(meta[META_RIG]["text"], f"{path}: metadata rig")
+        except TwinError:
+            rig = None
+    surface_msgs = log.of_topic(SURFACE.name)
+    downhole_msgs = log.of_topic(DOWNHOLE.name)
+    if not surface_msgs and not downhole_msgs:
+        raise DiagnosisError(f"{path}: no surface or downhole messages")
+    first = min(m.log_time_ns for m in (*surface_msgs, *downhole_msgs))
+    t0_ns = int(settings.get("t0_ns", first))
+    sur = _columns(
+        surface_msgs,
+        ("rpm", "setpoint_rpm", "torque_nm", "motor_torque_nm", "wob_n"),
+        t0_ns,
+        _clock(settings, "surface"),
+    )
+    dh = _columns(downhole_msgs, ("rpm", "torque_nm", "wob_n"), t0_ns, _clock(settings, "downhole"))
+    if torque_source is None:
+        dh_spec = (settings.get("downhole") or {}).get("channels", {})
+        torque_source = (dh_spec.get("torque_nm") or {}).get("source")
+        if torque_source not in ("tob_nm", "downhole_torque_nm"):
+            lumped = rig is not None and "lumped" in rig.description
+            torque_source = "tob_nm" if lumped or rig is None else "downhole_torque_nm"
+    rpm = RAD_S_PER_RPM
+    channels: dict[str, Series] = {}
+    if "rpm" in sur:
+        channels["omega_top_rad_s"] = Series(sur["rpm"].t_s, sur["rpm"].y * rpm)
+    if "torque_nm" in sur:
+        channels["surface_torque_nm"] = sur["torque_nm"]
+    if "motor_torque_nm" in sur:
+        channels["motor_torque_nm"] = sur["motor_torque_nm"]
+    if "rpm" in dh:
+        channels["omega_bit_rad_s"] = Series(dh["rpm"].t_s, dh["rpm"].y * rpm)
+    if "torque_nm" in dh:
+        channels[torque_source] = dh["torque_nm"]
+    if "wob_n" in dh:
+        channels["wob_n"] = dh["wob_n"]
+    if not channels:
+        raise DiagnosisError(f"{path}: no measured channel (rpm, torque_nm, wob_n) in the log")
+    if "wob_n" in sur:
+        raw, span = sur["wob_n"], WOB_SMOOTH_SURFACE_S
+    elif "wob_n" in dh:
+        raw, span = dh["wob_n"], WOB_SMOOTH_DOWNHOLE_S
+    else:
+        raise DiagnosisError(f"{path}: no WOB in the surface or downhole messages")
+    wob_input = smooth(raw, span)
+    sp = sur.get("setpoint_rpm")
+    return Measured(
+        source=str(path),
+        channels=channels,
+        top_speed=channels.get("omega_top_rad_s"),
+        setpoint=Series(sp.t_s, sp.y * rpm) if sp is not None else None,
+        motor_torque=sur.get("motor_torque_nm"),
+        wob_input=wob_input,
+        wob_input_noise_n=noise_std(raw.y),
+        wob_smooth_s=span,
+        phi_bit=_phi(channels["omega_bit_rad_s"]) if "omega_bit_rad_s" in channels else None,
+        rig=rig,
+        truth_model_yaml=truth_yaml,
+    )
