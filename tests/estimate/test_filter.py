@@ -49,6 +49,28 @@ def test_surface_only_predicts_through_the_delay(field: Path) -> None:
     assert set(s["realtime"]) == {"all", "surface-only"}
 
 
+def test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back(
+    tmp_path: Path,
+) -> None:
+    # truth with Stribeck velocity weakening (the effect's defaults); the base model lacks it
+    path = tmp_path / "stribeck.mcap"
+    generate(
+        GenerateSettings(
+            "field", duration_s=60.0, seed=4, surface_hz=50.0, effects=(("stribeck", {}),)
+        ),
+        path,
+    )
+    log = read_log(path)
+    assert "stribeck" in log.metadata["scenario"]["truth_model"]
+    cfg = config_for_log(log, FilterConfig(use_downhole=False))
+    with_effect = replace(MODEL, name="with-stribeck").with_effect(build_effect("stribeck", {}))
+    base = score(run_log(log, MODEL, cfg), log)["realtime"]["all"]
+    fixed = score(run_log(log, with_effect, cfg), log)["realtime"]["all"]
+    assert base["bit_rpm_rmse_pct_of_srpm"] > 15.0
+    assert fixed["bit_rpm_rmse_pct_of_srpm"] < 10.0
+    assert 0.85 <= fixed["coverage_2sigma"] <= 0.99
+
+
 def test_fused_with_downhole_and_outages_switch_without_jump(field: Path) -> None:
     s, run = _score(field)
     assert s["realtime"]["fused"]["bit_rpm_rmse_pct_of_srpm"] <= 2.0
@@ -132,7 +154,8 @@ def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path) -
     s, run = _score(path, use_downhole=False)
     assert s["stick_slip_resolved"] is False
     assert not run.estimates[-1].resolved
-    assert s["realtime"]["all"]["coverage_2sigma"] >= 0.8  # 0.82 measured: below 0.85
+    # 0.98 here, 1.0 on seed 1: 50 scored samples, so 0.99 is one miss away
+    assert s["realtime"]["all"]["coverage_2sigma"] >= 0.8
 
 
 def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:

@@ -1,7 +1,8 @@
 """The twin's filter: an extended Kalman filter (filterpy) on the lumped string, fed by
 asynchronous surface and downhole samples through a small reorder window.
 
-Why an EKF (``filterpy.kalman.predict``/``update`` on a Stepper-propagated mean): the
+Why an EKF (``filterpy.kalman.predict`` on a Stepper-propagated mean, the Joseph-form
+update sharing its innovation covariance with the NIS): the
 linear string is exact and linear (``Ad``), every measurement is linear in the state, and
 the only nonlinearity is the bit torque, a function of three scalars (see
 ``twin.estimate.process``). The Jacobian therefore costs four extra Stepper steps, while an
@@ -26,13 +27,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from filterpy.kalman import predict, update
+from filterpy.kalman import predict
 
 from replay.codec import Message
 from twin.estimate import EstimationError
 from twin.estimate.process import ProcessModel
 from twin.physics.base import BitContext
-from twin.sim.linear import KINEMATIC
+from twin.sim.linear import KINEMATIC, TORQUE
 from twin.sim.simulator import StepState
 from twin.units import RAD_S_PER_RPM
 
@@ -68,13 +69,16 @@ class FilterConfig:
     downhole_clock_offset_s: float = 0.0  # downhole clock minus surface clock at t0
     downhole_clock_drift_ppm: float = 0.0
     wob_default_n: float | None = None  # when no stream carries WOB
-    q_bit_torque: float = 0.05  # white torque at the bit per sqrt(s), of T_ref
-    q_speed: float = 0.01  # white node speed per sqrt(s), of the reference speed
+    q_bit_torque: float = 0.0085  # white torque at the bit per sqrt(s), of T_ref
+    q_speed: float = 0.02  # white node speed per sqrt(s), of the reference speed
     q_scale: float = 0.02  # random walk of the torque scale per sqrt(s)
     q_offset: float = 0.005  # random walk of the torque offset per sqrt(s), of T_ref
     p0_scale: float = 0.3
     p0_offset: float = 0.05
-    model_error: float = 0.02  # modelling error of every torque channel, of T_ref
+    # modelling error of every torque channel, of T_ref: the coarse lumping gets the
+    # higher modes of the string wrong (at 400 m the 4th to 6th are 2-7 % low), which the
+    # sharp torque waves of a breakaway excite
+    model_error: float = 0.15
     model_error_speed: float = 0.005  # of the reference speed
     # The coarse bottom element lumps far more inertia at the bit than the sub has below
     # it, so the model's downhole torque differs from the sub's by about J alpha.
@@ -198,6 +202,8 @@ class FilterState:
     acc: dict[str, tuple[int, np.ndarray, np.ndarray]] = field(default_factory=dict)
     nis: dict[str, _Window] = field(default_factory=dict)
     last_nis: tuple[float, int] = (0.0, 0)
+    # spread (variance) of the predicted bit speed since the previous surface sample
+    bit_spread: float = 0.0
     reinits: int = 0
     t_ref_nm: float = 1.0
     w_ref_rad_s: float = 1.0
@@ -216,6 +222,7 @@ class Filter:
         self._g_u = process.stepper.disc.g_u0
         n_dyn = process.lin.twist_index
         self._speed_rows = np.arange(n_dyn)
+        self._eye = np.eye(self.n)
 
     # ----------------------------------------------------------------- messages
 
@@ -302,13 +309,12 @@ class Filter:
 
     def _initialize(self, state: FilterState, s: Sample) -> FilterState:
         wob = self._wob(state, s)
-        u = s.u if s.u is not None else 0.0
-        moving = abs(u) > 1e-3 and self.process.top_mode != "torque"
-        xa, aux = self.process.initial(u, wob, moving)
+        # a re-initialization on a downhole sample keeps the last surface input
+        u = s.u if s.u is not None else state.u
+        xa, aux = self._start(state, s, u, wob)
         t_ref = self._static_torque(aux, wob)
-        w_ref = max(abs(u), abs(float(self.process.channels["top_speed"].h_x @ xa)), 1.0)
-        if self.process.top_mode != KINEMATIC and abs(u) < 1e-3:
-            w_ref = max(w_ref, 1.0)
+        w_ref = max(self._top_speed(s), abs(u) if self.process.top_mode != TORQUE else 0.0, 1.0)
+        w_ref = max(w_ref, state.w_ref_rad_s)
         p = self._p0(t_ref, w_ref)
         return replace(
             state,
@@ -328,6 +334,36 @@ class Filter:
             acc={},
             nis={},
         )
+
+    def _top_speed(self, s: Sample) -> float:
+        """The top speed a surface sample gives (its input or its measured speed)."""
+        if s.u is not None and self.process.top_mode != TORQUE:
+            return abs(s.u)
+        return abs(s.values.get("top_speed", 0.0))
+
+    def _start(
+        self, state: FilterState, s: Sample, u: float, wob_n: float
+    ) -> tuple[np.ndarray, StepState]:
+        """At rest or in steady rotation at ``u``: whichever predicts the first sample's
+        channels better (a set point just above zero on a string still at rest, or a
+        log that starts while drilling)."""
+        proc = self.process
+        rest = proc.initial(u, wob_n, moving=False)
+        if abs(u) <= 1e-3 or proc.top_mode == TORQUE:
+            return rest
+        steady = proc.initial(u, wob_n, moving=True)
+        names = [c for c in s.values if c in proc.channels]
+        if not names:
+            return steady
+        t_ref = self._static_torque(steady[1], wob_n)
+        probe = replace(state, t_ref_nm=t_ref, w_ref_rad_s=max(abs(u), 1.0))
+        var = np.array([self._noise_var(probe, s.stream, c) for c in names])
+        z = np.array([s.values[c] for c in names])
+
+        def misfit(xa: np.ndarray) -> float:
+            return float(np.sum((z - proc.predicted(xa, u, names)) ** 2 / var))
+
+        return steady if misfit(steady[0]) <= misfit(rest[0]) else rest
 
     def _static_torque(self, aux: StepState, wob_n: float) -> float:
         st = self.process.stepper
@@ -361,18 +397,20 @@ class Filter:
             "no stream carries wob_n and no default WOB is set (FilterConfig.wob_default_n)"
         )
 
-    def _q(self, state: FilterState) -> np.ndarray:
+    def _q(self, state: FilterState) -> tuple[np.ndarray, np.ndarray]:
+        """Process noise entering before the step (node speeds, scale, offset: a held bit
+        absorbs it) and after it (white bit torque: what the law gets wrong, also whether
+        the bit is held at all, so a measured bit speed can break a wrong stick)."""
         c, dt, proc = self.config, self.config.dt_s, self.process
-        q = np.zeros((self.n, self.n))
         nx = proc.n_x
+        before = np.zeros(self.n)
+        before[self._speed_rows] = (c.q_speed * state.w_ref_rad_s) ** 2 * dt
+        before[proc.i_scale] = c.q_scale**2 * dt
+        before[proc.i_offset] = (c.q_offset * state.t_ref_nm) ** 2 * dt
+        after = np.zeros((self.n, self.n))
         g = self._g_tob
-        q[:nx, :nx] += np.outer(g, g) * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
-        d = np.zeros(nx)
-        d[self._speed_rows] = (c.q_speed * state.w_ref_rad_s) ** 2 * dt
-        q[:nx, :nx] += np.diag(d)
-        q[proc.i_scale, proc.i_scale] = c.q_scale**2 * dt
-        q[proc.i_offset, proc.i_offset] = (c.q_offset * state.t_ref_nm) ** 2 * dt
-        return q
+        after[:nx, :nx] = np.outer(g, g) * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
+        return np.diag(before), after
 
     def _mode(self, state: FilterState, t_s: float) -> str:
         fused = t_s - state.last_downhole_s <= self.config.fused_timeout_s
@@ -399,8 +437,9 @@ class Filter:
         records: list[StepRecord] = []
         n_steps = k_target - state.k
         if n_steps <= 0:
-            return state, records
-        q = self._q(state)
+            # a sample on the current step (after another stream's there): its input holds
+            return replace(state, u=u_target), records
+        q_before, q_after = self._q(state)
         acc = dict(state.acc)
         u_prev = state.u
         for i in range(n_steps):
@@ -416,7 +455,8 @@ class Filter:
                 state.wob_n,  # type: ignore[arg-type]
             )
             p_old = state.p
-            _, p = predict(state.xa, p_old, f, q)
+            # F's bit row is zero in stick: the hold torque takes up the noise before it
+            _, p = predict(state.xa, p_old + q_before, f, q_after)
             acc = _accumulate(acc, self.process, xa, u1)
             state = replace(
                 state,
@@ -466,6 +506,8 @@ class Filter:
                 state,
                 last_surface_s=s.t_s,
                 surface_interval_s=interval,
+                # the run's reference speed: the surface speed once it is reached
+                w_ref_rad_s=max(state.w_ref_rad_s, self._top_speed(s)),
                 surface_at_k=(*state.surface_at_k, s.t_ns),
             )
         state, problem = self._health(state, s.stream)
@@ -485,6 +527,10 @@ class Filter:
         count, mean, sq = state.acc.get(s.stream, (0, None, None))
         acc = dict(state.acc)
         acc.pop(s.stream, None)
+        if s.stream == SURFACE and count and mean is not None:
+            i_bit = proc.index["bit_speed"]
+            spread = max(float(sq[i_bit] / count - (mean[i_bit] / count) ** 2), 0.0)
+            state = replace(state, bit_spread=spread)
         if not names:
             return replace(state, acc=acc), 0.0, 0
         h = np.array([proc.channels[c].h_x for c in names])
@@ -503,12 +549,19 @@ class Filter:
             pred = pred_now
         r = np.diag(np.array([self._noise_var(state, s.stream, c) for c in names]) + extra)
         y = z - pred
-        s_mat = h @ p @ h.T + r
+        ph = p @ h.T  # type: ignore[operator]
+        s_mat = h @ ph + r
         try:
-            nis = float(y @ np.linalg.solve(s_mat, y))
+            # one solve gives the gain and the NIS (as filterpy's update, Joseph form)
+            sol = np.linalg.solve(s_mat, np.column_stack([ph.T, y]))
         except np.linalg.LinAlgError:
-            nis = math.inf
-        x_new, p_new = update(xa, p, z - pred + pred_now - hu * state.u, r, h)
+            x_new, p_new, nis = xa, p, math.inf  # no update; the NIS check re-initializes
+        else:
+            k = sol[:, :-1].T
+            nis = float(y @ sol[:, -1])
+            x_new = xa + k @ y  # type: ignore[operator]
+            ikh = self._eye - k @ h
+            p_new = ikh @ p @ ikh.T + k @ r @ k.T
         x_new, aux = self._stick_projection(x_new, state.aux)  # type: ignore[arg-type]
         window = state.nis.get(s.stream, _Window()).add(nis, len(names), self.config.nis_window)
         nis_all = dict(state.nis)
@@ -568,16 +621,22 @@ class Filter:
             if w.values
         }
         own = windows.get(SURFACE, Innovation(0.0, 0, 0.0, 0))
+        resolved = self.resolves(state)
+        var = max(float(p[ib, ib]), 0.0)  # type: ignore[index]
+        if not resolved:
+            # samples too sparse to place the bit in its cycle: the estimate is the model's
+            # prediction, and its spread between samples belongs to its uncertainty
+            var += state.bit_spread
         return BitEstimate(
             t_ns=s.t_ns,
             bit_rpm=float(xa[ib]) / RAD_S_PER_RPM,  # type: ignore[index]
-            bit_rpm_std=math.sqrt(max(float(p[ib, ib]), 0.0)) / RAD_S_PER_RPM,  # type: ignore[index]
+            bit_rpm_std=math.sqrt(var) / RAD_S_PER_RPM,
             tob_nm=state.tob_nm,
             tob_nm_std=math.sqrt(max(tob_var, 0.0)),
             mode=self._mode(state, s.t_s),
             innovation=own,
             sensors=windows,
-            resolved=self.resolves(state),
+            resolved=resolved,
             reinitialized=reinit,
         )
 

@@ -18,7 +18,9 @@ torque of the step depends on the state only through the free bit-speed predicti
          [0, 1, 0], [0, 0, 1]],
 
 with the four partial derivatives taken by one-sided finite differences over the Stepper
-(four extra steps per step; torques of distributed effects are held in the Jacobian).
+(four extra steps per slipping step; torques of distributed effects are held in the
+Jacobian). A held bit's torque is the hold torque w_free / b, so a step that ends in stick
+has dT/dw_free = 1/b and no other dependence (no extra steps).
 
 Measurements are linear in ``x`` given the top input ``u``: ``z = h_x . x + h_u u``
 (top speed, surface torque, motor torque, bit speed, downhole torque), built from the
@@ -38,7 +40,7 @@ from twin.estimate import EstimationError
 from twin.physics.base import BitContext, EffectBase, State
 from twin.physics.model import Model
 from twin.rig import LumpedChain, chain_from_dict
-from twin.sim.linear import KINEMATIC, PI, TORQUE
+from twin.sim.linear import KINEMATIC, TORQUE
 from twin.sim.simulator import Stepper, StepState
 
 N_AUG = 2  # scale, offset
@@ -112,6 +114,7 @@ class ProcessModel:
         self._ad_bit = disc.ad[lin.bit_index].copy()
         self._g_tob = disc.g_tob.copy()
         self._h_wfree = 1.0 / float(disc.ad[lin.bit_index, lin.bit_index])
+        self._hold_slope = -1.0 / float(disc.g_tob[lin.bit_index])  # dT_hold / dw_free
         self.channels = self._channels()
         names = list(self.channels)
         self.index = {c: i for i, c in enumerate(names)}
@@ -154,8 +157,12 @@ class ProcessModel:
         return channels
 
     def input_name(self) -> str:
-        """Which surface field drives the model: speed, set point or motor torque."""
-        return {KINEMATIC: "rpm", PI: "setpoint_rpm", TORQUE: "motor_torque_nm"}[self.top_mode]
+        """Which surface field drives the model: speed, set point or motor torque. A
+        ``setpoint`` top (kinematic or PI) is driven by the set point, which the model
+        follows exactly, not by the noisy measured speed."""
+        if self.top_mode == TORQUE:
+            return "motor_torque_nm"
+        return "setpoint_rpm" if self.model.top_boundary == "setpoint" else "rpm"
 
     def step_state(self, xa: np.ndarray, aux: StepState) -> StepState:
         """The Stepper's state for the augmented mean ``xa`` with the memory of ``aux``."""
@@ -173,6 +180,10 @@ class ProcessModel:
         xa = np.concatenate([s.x, [1.0, 0.0]])
         return xa, self.step_state(xa, s)
 
+    def predicted(self, xa: np.ndarray, u: float, channels: list[str]) -> np.ndarray:
+        """The channels' values in state ``xa`` at input ``u``."""
+        return np.array([self.channels[c].h_x @ xa + self.channels[c].h_u * u for c in channels])
+
     def propagate(
         self, xa: np.ndarray, aux: StepState, t_s: float, u0: float, u1: float, wob_n: float
     ) -> tuple[np.ndarray, StepState, np.ndarray, float, np.ndarray]:
@@ -182,18 +193,20 @@ class ProcessModel:
         s1, out = step(s, t_s, u0, u1, wob_n)
         t_base = out.tob_nm
         ib = self.bit_index
-        hw = 1e-6 * max(1.0, abs(s.omega_bit_rad_s))
-        x_pert = s.x.copy()
-        x_pert[ib] += hw * self._h_wfree
-        d_wfree = (step(replace(s, x=x_pert), t_s, u0, u1, wob_n)[1].tob_nm - t_base) / hw
-        d_w0 = (
-            step(replace(s, omega_bit_rad_s=s.omega_bit_rad_s + hw), t_s, u0, u1, wob_n)[1].tob_nm
-            - t_base
-        ) / hw
-        hs = 1e-6
-        d_s = (self._perturbed(s, 0, hs, t_s, u0, u1, wob_n) - t_base) / hs
-        hb = 1e-6 * max(abs(t_base), 1e-6)
-        d_b = (self._perturbed(s, 1, hb, t_s, u0, u1, wob_n) - t_base) / hb
+        if s1.stuck:
+            # held: the torque is the hold torque w_free / b, whatever w0, s and b are
+            d_wfree, d_w0, d_s, d_b = self._hold_slope, 0.0, 0.0, 0.0
+        else:
+            hw = 1e-6 * max(1.0, abs(s.omega_bit_rad_s))
+            x_pert = s.x.copy()
+            x_pert[ib] += hw * self._h_wfree
+            d_wfree = (step(replace(s, x=x_pert), t_s, u0, u1, wob_n)[1].tob_nm - t_base) / hw
+            w_pert = replace(s, omega_bit_rad_s=s.omega_bit_rad_s + hw)
+            d_w0 = (step(w_pert, t_s, u0, u1, wob_n)[1].tob_nm - t_base) / hw
+            hs = 1e-6
+            d_s = (self._perturbed(s, 0, hs, t_s, u0, u1, wob_n) - t_base) / hs
+            hb = 1e-6 * max(abs(t_base), 1e-6)
+            d_b = (self._perturbed(s, 1, hb, t_s, u0, u1, wob_n) - t_base) / hb
         n, nx = self.n, self.n_x
         f = np.eye(n)
         f[:nx, :nx] = self.stepper.disc.ad
@@ -202,6 +215,8 @@ class ProcessModel:
         f[:nx, :nx] += np.outer(self._g_tob, dt_dx)
         f[:nx, self.i_scale] = self._g_tob * d_s
         f[:nx, self.i_offset] = self._g_tob * d_b
+        if s1.stuck:
+            f[ib] = 0.0  # a held bit ends the step at rest, exactly
         grad = np.zeros(n)
         grad[:nx] = dt_dx
         grad[self.i_scale] = d_s

@@ -8,9 +8,12 @@ posterior). Once ``lag + block`` records are buffered, one backward pass
     P_k|N = P_k|k + G_k (P_{k+1|N} - P_{k+1|k}) G_k^T
 
 smooths the oldest ``block`` records, each with at least ``lag`` steps of later data,
-and emits the estimates at their surface samples. Batching ``block`` records per pass
-keeps the cost at (lag + block) / block backward steps per grid step; the estimates come
-out between ``lag`` and ``lag + block`` steps late.
+and emits the estimates at their surface samples. The gain G_k is computed once, when
+record k+1 arrives, so a pass is matrix products only; batching ``block`` records per
+pass keeps it at (lag + block) / block backward steps per grid step. The estimates come
+out between ``lag`` and ``lag + block`` steps late. A state known exactly in the prior
+(a held bit's speed when no bit-torque noise is set) is left out of the gain
+(pseudo-inverse).
 
 The torque on bit of step k is the filter's TOB of that step corrected to first order
 with the smoothed state it was computed from (record k-1).
@@ -47,6 +50,9 @@ class FixedLagSmoother:
         self.block = max(1, block_steps if block_steps is not None else self.lag // 2)
         self.ib = bit_index
         self._buf: deque[StepRecord] = deque()
+        # G_k of every buffered record but the newest, computed once as its successor
+        # arrives: the backward pass is then matrix products only
+        self._gains: deque[np.ndarray] = deque()
         self._before: tuple[np.ndarray, np.ndarray, StepRecord] | None = None
 
     def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
@@ -55,6 +61,8 @@ class FixedLagSmoother:
             if self._buf and r.k != self._buf[-1].k + 1:
                 out += self.flush()  # a gap (re-initialization): start over
                 self._before = None
+            if self._buf:
+                self._gains.append(_gain(self._buf[-1], r))
             self._buf.append(r)
             if len(self._buf) >= self.lag + self.block:
                 out += self._smooth(self.block)
@@ -66,22 +74,20 @@ class FixedLagSmoother:
 
     def reset(self) -> None:
         self._buf.clear()
+        self._gains.clear()
         self._before = None
 
     def _smooth(self, count: int) -> list[SmoothedEstimate]:
         if not self._buf:
             return []
         recs = list(self._buf)
+        gains = list(self._gains)
         n = len(recs)
         xs = [np.empty(0)] * n
         ps = [np.empty(0)] * n
         xs[-1], ps[-1] = recs[-1].x_post, recs[-1].p_post
         for j in range(n - 2, -1, -1):
-            r, nxt = recs[j], recs[j + 1]
-            try:
-                g = np.linalg.solve(nxt.p_prior, nxt.f @ r.p_post).T
-            except np.linalg.LinAlgError:
-                g = np.zeros_like(r.p_post)
+            r, nxt, g = recs[j], recs[j + 1], gains[j]
             xs[j] = r.x_post + g @ (xs[j + 1] - nxt.x_prior)
             ps[j] = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
         out = []
@@ -103,4 +109,22 @@ class FixedLagSmoother:
         self._before = (xs[count - 1], ps[count - 1], recs[count - 1])
         for _ in range(count):
             self._buf.popleft()
+            if self._gains:
+                self._gains.popleft()
         return out
+
+
+def _gain(r: StepRecord, nxt: StepRecord) -> np.ndarray:
+    """G_k = P_k|k F_{k+1}^T P_{k+1|k}^+ . States known exactly in the prior (zero
+    variance) carry no correction: the pseudo-inverse leaves them out."""
+    fp = nxt.f @ r.p_post
+    known = np.diag(nxt.p_prior) <= 0.0
+    g = np.zeros_like(r.p_post)
+    idx = np.flatnonzero(~known)
+    try:
+        if idx.size == known.size:
+            return np.linalg.solve(nxt.p_prior, fp).T
+        g[:, idx] = np.linalg.solve(nxt.p_prior[np.ix_(idx, idx)], fp[idx]).T
+    except np.linalg.LinAlgError:
+        return np.zeros_like(r.p_post)
+    return g
