@@ -2,7 +2,7 @@
 the lab and field log generator, and replay/recording over Zenoh.
 
 The contract (topics, fields, units, key expressions) is in ``replay.topics`` and the JSON
-Schemas of ``schemas/``; ``docs/data-plane.md`` documents it.
+Schemas of ``schemas/``; the README ("Data plane") documents it.
 """
 
 from __future__ import annotations
