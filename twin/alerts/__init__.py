@@ -2,7 +2,7 @@
 
 Every detector is a pure step ``(state, message) -> (state, alerts)`` on frozen states
 (``twin.alerts.node.step``); the offline run (``twin.alerts.offline``) and the Zenoh service
-(``twin.alerts.service``) feed it the same messages. the README ("Alerts") documents the alert
+(``twin.alerts.service``) feed it the same messages. The README ("Alerts") documents the alert
 schema, the thresholds and the options.
 """
 
