@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from twin.analysis.modes import natural_frequencies
 from twin.data import model_path, rig_path
@@ -54,6 +55,12 @@ def _rms_pct(a: SimResult, ref: SimResult) -> float:
 
 
 def bench_simulator(repeat: int = 3, rk45: bool = True) -> dict[str, Any]:
+    """Simulator and RK45 baseline, both held to one BLAS thread: figures are on one core."""
+    with threadpool_limits(limits=1):
+        return _bench_simulator(repeat, rk45)
+
+
+def _bench_simulator(repeat: int, rk45: bool) -> dict[str, Any]:
     chain = load_rig(rig_path("field-5200m"))
     model = load_model(model_path("field-model1"))
     drive = Drive.constant(SRPM_RPM, WOB_N)
