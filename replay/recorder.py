@@ -233,8 +233,9 @@ class Recorder:
         return w
 
     def _metadata(self) -> dict[str, dict[str, str]]:
-        """The rig's metadata records served on ``drill/<rig-id>/meta/*``; when nothing
-        answers, the last records received (a rotated file keeps its rig description)."""
+        """The rig's metadata records served on ``drill/<rig-id>/meta/*``, merged over the
+        last ones received: a record that does not answer this time (the source is going
+        away, a reply is late) keeps its last value, so a rotated file keeps its rig."""
         out: dict[str, dict[str, str]] = {}
         replies = self._session.get(meta_key(self._s.rig_id), timeout=self._s.meta_timeout_s)
         for reply in replies:
@@ -248,8 +249,7 @@ class Recorder:
                 continue
             if isinstance(record, dict):
                 out[name] = {str(k): str(v) for k, v in record.items()}
-        if out:
-            self._last_metadata = out
+        self._last_metadata = {**self._last_metadata, **out}
         return self._last_metadata
 
     def _report(self) -> RecordReport:
