@@ -16,7 +16,7 @@ demo: $(STAMP)
 	mkdir -p $(OUT)
 	$(VENV)/bin/twin simulate twin/data/rigs/field-5200m.yaml \
 	  --model twin/data/models/field-model1.yaml --srpm 120 --wob 244.2e3 --duration 60 \
-	  --start rest --plot $(OUT)/field-stick-slip.png
+	  --start rest --plot $(OUT)/field-stick-slip.png --out $(OUT)/field-stick-slip.mcap
 
 # Headless Chromium renders the diagnosis report in tests/diagnose (Debian package; root).
 system-deps:
