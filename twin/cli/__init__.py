@@ -11,6 +11,17 @@ from collections.abc import Sequence
 from twin.errors import TwinError
 
 
+def add_zenoh_options(p: argparse.ArgumentParser) -> None:
+    """``--connect`` and ``--config``: how a service reaches the Zenoh network."""
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
+    )
+    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twin", description="Digital twin of a rotating drill string (torsional dynamics)."

@@ -6,6 +6,8 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
+from twin.cli import add_zenoh_options
+
 if TYPE_CHECKING:
     from twin.alerts.node import NodeConfig
 
@@ -16,13 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stick-slip severity and formation-change alerts (Zenoh service or --offline LOG)",
     )
     p.add_argument("--rig-id", default=None, help="rig id of the key expressions (service)")
-    p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
-    )
-    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    add_zenoh_options(p)
     p.add_argument("--offline", metavar="LOG.mcap", default=None, help="run on a log instead")
     p.add_argument("--estimates", metavar="EST.mcap", default=None, help="bit_state log")
     p.add_argument("--json", action="store_true", help="print the alert list as JSON")

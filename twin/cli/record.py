@@ -6,18 +6,14 @@ import argparse
 import functools
 from pathlib import Path
 
+from twin.cli import add_zenoh_options
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record drill/<rig-id>/** from Zenoh to MCAP files")
     p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
     p.add_argument("--out", required=True, help="directory of the MCAP files")
-    p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
-    )
-    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    add_zenoh_options(p)
     p.add_argument(
         "--rotate-s",
         type=float,

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import functools
 
+from twin.cli import add_zenoh_options
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="publish a log on drill/<rig-id>/<topic> over Zenoh")
@@ -15,13 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", type=float, default=None, help="s from the log's first message")
     p.add_argument("--end", type=float, default=None, help="s from the log's first message")
     p.add_argument("--with-truth", action="store_true", help="publish the truth topic too")
-    p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
-    )
-    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    add_zenoh_options(p)
     p.add_argument(
         "--wait-subscriber",
         type=float,

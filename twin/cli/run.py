@@ -6,19 +6,15 @@ import argparse
 import functools
 import signal
 
+from twin.cli import add_zenoh_options
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="live twin: drill/<rig-id>/surface,downhole -> bit_state")
     p.add_argument("--rig", required=True, help="rig YAML")
     p.add_argument("--model", required=True, help="model YAML (reloaded on SIGHUP or change)")
     p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
-    p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="router endpoint, repeatable (default: tcp/127.0.0.1:7447, or an embedded router)",
-    )
-    p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
+    add_zenoh_options(p)
     p.add_argument("--no-downhole", action="store_true", help="ignore the downhole stream")
     p.add_argument("--wob", type=float, default=None, help="WOB (N) when no stream has it")
     p.add_argument(
