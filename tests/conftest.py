@@ -126,3 +126,37 @@ def zenoh_router(start_service: Callable[..., Service]) -> str:
 def closed_endpoint() -> str:
     """A loopback endpoint nothing listens on."""
     return f"tcp/127.0.0.1:{free_port()}"
+
+
+def _run_replay(log: object, rig: str, endpoint: str, *extra: str, timeout_s: float = 60.0) -> str:
+    """Run ``twin replay`` of ``log`` to its end through the router at ``endpoint``, waiting
+    up to 10 s for subscribers; fail the test on a non-zero exit; return what it printed."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "twin",
+            "replay",
+            str(log),
+            "--rig-id",
+            rig,
+            "--connect",
+            endpoint,
+            "--no-progress",
+            "--wait-subscriber",
+            "10",
+            *extra,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    return done.stdout + done.stderr
+
+
+@pytest.fixture
+def run_replay() -> Callable[..., str]:
+    """``run_replay(log, rig_id, endpoint, *args, timeout_s=60)``: a replay run to its end."""
+    return _run_replay

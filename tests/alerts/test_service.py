@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -23,7 +21,10 @@ Service = Any  # tests/conftest.py's Service
 
 
 def test_service_alerts_on_a_replayed_log(
-    zenoh_router: str, start_service: Callable[..., Service], make_log: Callable[..., Path]
+    zenoh_router: str,
+    start_service: Callable[..., Service],
+    make_log: Callable[..., Path],
+    run_replay: Callable[..., str],
 ) -> None:
     log = make_log("aberdeen-onoff", 3, (("formation_change", {"t": 100.0, "mu_scale": 1.25}),))
     rig = "alertrig"
@@ -66,29 +67,7 @@ def test_service_alerts_on_a_replayed_log(
         pub = session.declare_publisher(f"drill/{rig}/downhole")
         for payload in (b"\xff\xfe", b"[1, 2]", b'{"t_ns": 1, "rpm": NaN}'):
             pub.put(payload)
-        done = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "twin",
-                "replay",
-                str(log),
-                "--rig-id",
-                rig,
-                "--connect",
-                zenoh_router,
-                "--rate",
-                "20",
-                "--no-progress",
-                "--wait-subscriber",
-                "10",
-            ],
-            capture_output=True,
-            text=True,
-            timeout=90,
-            check=False,
-        )
-        assert done.returncode == 0, done.stdout + done.stderr
+        run_replay(log, rig, zenoh_router, "--rate", "20", timeout_s=90)
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
             with lock:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -30,32 +28,6 @@ def field_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("logs") / "field.mcap"
     generate(GenerateSettings("field", duration_s=90.0, seed=7), path)
     return path
-
-
-def _replay(log: Path, rig: str, endpoint: str, *extra: str, timeout_s: float = 60.0) -> str:
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "twin",
-            "replay",
-            str(log),
-            "--rig-id",
-            rig,
-            "--connect",
-            endpoint,
-            "--no-progress",
-            "--wait-subscriber",
-            "10",
-            *extra,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        check=False,
-    )
-    assert done.returncode == 0, done.stdout + done.stderr
-    return done.stdout + done.stderr
 
 
 def _record(
@@ -103,12 +75,16 @@ def _by_topic(
 
 
 def test_round_trip_is_lossless_and_faster_than_20x_real_time(
-    field_log: Path, zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path
+    field_log: Path,
+    zenoh_router: str,
+    start_service: Callable[..., Service],
+    run_replay: Callable[..., str],
+    tmp_path: Path,
 ) -> None:
     original = read_log(field_log)
     out = tmp_path / "rec"
     recorder = _record(start_service, "RT", out, zenoh_router)
-    replay_out = _replay(field_log, "RT", zenoh_router, "--rate", "max", "--with-truth")
+    replay_out = run_replay(field_log, "RT", zenoh_router, "--rate", "max", "--with-truth")
     assert f"published {len(original.messages)} messages" in replay_out, replay_out
     _wait_recorded(out, original.counts())
     assert recorder.stop(signal.SIGTERM) == 0
@@ -140,7 +116,11 @@ def test_round_trip_is_lossless_and_faster_than_20x_real_time(
 
 
 def test_truncated_log_replays_what_it_holds(
-    field_log: Path, zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path
+    field_log: Path,
+    zenoh_router: str,
+    start_service: Callable[..., Service],
+    run_replay: Callable[..., str],
+    tmp_path: Path,
 ) -> None:
     data = field_log.read_bytes()
     with field_log.open("rb") as f:
@@ -153,7 +133,7 @@ def test_truncated_log_replays_what_it_holds(
     assert held.messages and not held.complete
     out = tmp_path / "rec"
     recorder = _record(start_service, "TR", out, zenoh_router)
-    text = _replay(cut, "TR", zenoh_router, "--rate", "max")
+    text = run_replay(cut, "TR", zenoh_router, "--rate", "max")
     assert "no footer" in text and "file ends inside this chunk" in text, text
     assert f"published {sum(n for t, n in held.counts().items() if t != 'truth')} " in text
     expected = {t: n for t, n in held.counts().items() if t != "truth"}
@@ -232,12 +212,16 @@ def test_recorder_killed_loses_at_most_the_last_second(
 
 
 def test_recording_rotates_files_and_closes_them_on_sigint(
-    field_log: Path, zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path
+    field_log: Path,
+    zenoh_router: str,
+    start_service: Callable[..., Service],
+    run_replay: Callable[..., str],
+    tmp_path: Path,
 ) -> None:
     original = read_log(field_log)
     out = tmp_path / "rec"
     recorder = _record(start_service, "RO", out, zenoh_router, "--rotate-s", "1")
-    _replay(field_log, "RO", zenoh_router, "--rate", "20", "--end", "40")
+    run_replay(field_log, "RO", zenoh_router, "--rate", "20", "--end", "40")
     window = [m for m in original.in_time_order() if m.topic != "truth"]
     first = original.in_time_order()[0].log_time_ns
     window = [m for m in window if m.log_time_ns <= first + 40e9]
