@@ -4,7 +4,8 @@ Every topic except ``truth`` (unless asked) goes to ``drill/<rig-id>/<suffix>`` 
 log's JSON bytes, unchanged, with a per-key sequence number attachment (``replay.topics``).
 Publishers are reliable with blocking congestion control, so a fast replay slows down to
 what the subscribers take instead of dropping. The log's ``rig`` and ``scenario`` metadata
-are served on ``drill/<rig-id>/meta/<name>``. At the end a ``health`` message of service
+are announced on ``drill/<rig-id>/meta/<name>`` before the first message and served there
+to later queries. At the end a ``health`` message of service
 ``replay`` with status ``finished`` tells how many samples went to each topic, so a
 recorder can also detect loss at the tail. With ``--loop`` every pass shifts the sample
 times (in ``log_time`` and in the payload ``t_ns``) by the log's span, keeping time
@@ -132,18 +133,38 @@ def _shifted(data: bytes, offset_ns: int) -> bytes:
 
 
 class _Meta:
-    """Queryables serving the log's metadata records as JSON objects of strings."""
+    """The log's metadata records as JSON objects of strings: announced once on their keys
+    (ahead of the data, to the subscribers present) and served to later queries."""
 
     def __init__(self, session: zenoh.Session, rig_id: str, log: Log) -> None:
+        self._session = session
+        self._records = {
+            meta_key(rig_id, name): json.dumps(dict(record))
+            for name, record in log.metadata.items()
+        }
         self._queryables = []
-        for name, record in log.metadata.items():
-            payload = json.dumps(dict(record))
-            k = meta_key(rig_id, name)
+        for k, payload in self._records.items():
 
             def reply(query: zenoh.Query, k: str = k, payload: str = payload) -> None:
-                query.reply(k, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+                # Ahead of the data queued on the same link (a replay at full speed).
+                query.reply(
+                    k,
+                    payload,
+                    encoding=zenoh.Encoding.APPLICATION_JSON,
+                    priority=zenoh.Priority.INTERACTIVE_HIGH,
+                    express=True,
+                )
 
             self._queryables.append(session.declare_queryable(k, reply))
+
+    def announce(self) -> None:
+        for k, payload in self._records.items():
+            self._session.put(
+                k,
+                payload,
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+            )
 
     def close(self) -> None:
         for q in self._queryables:
@@ -191,6 +212,7 @@ def replay_log(
     }
     meta = _Meta(session, settings.rig_id, log)
     _wait_matching(pubs, settings.wait_subscriber_s, stop)
+    meta.announce()
     loop_ns = items[-1].log_time_ns - items[0].log_time_ns + 1_000_000
     seq: Counter[str] = Counter()
     published: Counter[str] = Counter()

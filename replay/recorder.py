@@ -7,6 +7,9 @@ bounded on a crash: a chunk is closed once it spans ``max_chunk_s`` of data or h
 open that long, and closed chunks go to the operating system at once, so a SIGKILL loses at
 most the open chunk and leaves a file ``replay.mcaplog.read_log`` recovers. SIGTERM/SIGINT
 close the file cleanly. A new file starts every ``rotate_s`` of recording (wall) time.
+The rig's metadata records (``drill/<rig-id>/meta/*``) arrive announced ahead of a replay's
+data, and are asked for whenever a file opens (a recorder that joins late, a rotated file);
+either way they go through the receive queue and into the open file when they arrive.
 Sequence numbers reveal lost samples; the replay's final health message (``replay.player``)
 also reveals a lost tail.
 """
@@ -38,7 +41,7 @@ class RecordSettings:
     out_dir: Path
     rotate_s: float = 600.0
     max_chunk_s: float = 1.0
-    meta_timeout_s: float = 1.0
+    meta_timeout_s: float = 30.0
 
     def __post_init__(self) -> None:
         if not self.rotate_s > 0:
@@ -114,6 +117,12 @@ class _Sample:
     recv_ns: int
 
 
+@dataclass(frozen=True)
+class _MetaReply:
+    name: str
+    record: dict[str, str]
+
+
 class Recorder:
     """Subscribes to a rig's keys and writes what arrives; ``run`` until ``stop`` is set."""
 
@@ -123,8 +132,10 @@ class Recorder:
         self._session = session
         self._s = settings
         self._say = say
-        self._queue: queue.SimpleQueue[_Sample] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[_Sample | _MetaReply] = queue.SimpleQueue()
         self._writer: LogWriter | None = None
+        self._file_metadata: dict[str, dict[str, str]] = {}
+        self._meta_prefix = meta_key(settings.rig_id, "")
         self._file_opened_ns = 0
         self._files: list[str] = []
         self._last_metadata: dict[str, dict[str, str]] = {}
@@ -140,6 +151,9 @@ class Recorder:
             raise LogError(f"{settings.out_dir}: cannot create: {err.strerror}") from err
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        if str(sample.key_expr).startswith(self._meta_prefix):
+            self._queue_metadata(sample)
+            return
         att = sample.attachment
         self._queue.put(
             _Sample(
@@ -157,7 +171,7 @@ class Recorder:
         try:
             while not stop.is_set():
                 with contextlib.suppress(queue.Empty):
-                    self._handle(self._queue.get(timeout=0.1))
+                    self._dispatch(self._queue.get(timeout=0.1))
                 if self._writer is not None:
                     self._writer.flush_idle(self._s.max_chunk_s)
         finally:
@@ -170,9 +184,17 @@ class Recorder:
     def _drain(self) -> None:
         while True:
             try:
-                self._handle(self._queue.get_nowait())
+                self._dispatch(self._queue.get_nowait())
             except queue.Empty:
                 return
+
+    def _dispatch(self, item: _Sample | _MetaReply) -> None:
+        if isinstance(item, _Sample):
+            self._handle(item)
+        else:
+            self._last_metadata[item.name] = item.record
+            self._write_metadata()
+            self._say(f"metadata record {item.name!r} received")
 
     def _handle(self, s: _Sample) -> None:
         t = topic_of_key(self._s.rig_id, s.key)
@@ -222,35 +244,50 @@ class Recorder:
             w.close()
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self._s.out_dir / f"{self._s.rig_id}_{stamp}_{len(self._files):03d}.mcap"
-        w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
-        for name, record in self._metadata().items():
-            w.add_metadata(name, record)
-        w.flush()
-        self._writer = w
+        self._writer = w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
         self._file_opened_ns = recv_ns
         self._files.append(str(path))
+        self._file_metadata = {}
+        # A rotated file keeps the last records until fresher replies arrive.
+        self._write_metadata()
+        self._ask_metadata()
         self._say(f"writing {path}")
         return w
 
-    def _metadata(self) -> dict[str, dict[str, str]]:
-        """The rig's metadata records served on ``drill/<rig-id>/meta/*``, merged over the
-        last ones received: a record that does not answer this time (the source is going
-        away, a reply is late) keeps its last value, so a rotated file keeps its rig."""
-        out: dict[str, dict[str, str]] = {}
-        replies = self._session.get(meta_key(self._s.rig_id), timeout=self._s.meta_timeout_s)
-        for reply in replies:
-            sample = reply.ok
-            if sample is None:
-                continue
+    def _write_metadata(self) -> None:
+        """Write into the open file each known record it does not hold in that version."""
+        w = self._writer
+        if w is None:
+            return
+        new = {n: r for n, r in self._last_metadata.items() if self._file_metadata.get(n) != r}
+        for name, record in new.items():
+            w.add_metadata(name, record)
+        if new:
+            self._file_metadata.update(new)
+            w.flush()  # rare and small: to the operating system at once, like closed chunks
+
+    def _ask_metadata(self) -> None:
+        """Query the rig's metadata records; replies are queued (see ``_on_meta_reply``)."""
+        self._session.get(
+            meta_key(self._s.rig_id),
+            self._on_meta_reply,
+            timeout=self._s.meta_timeout_s,
+            priority=zenoh.Priority.INTERACTIVE_HIGH,
+        )
+
+    def _on_meta_reply(self, reply: zenoh.Reply) -> None:
+        if reply.ok is not None:
+            self._queue_metadata(reply.ok)
+
+    def _queue_metadata(self, sample: zenoh.Sample) -> None:
+        """Queue a metadata record (a JSON object); anything else there is not a record."""
+        try:
+            record = json.loads(sample.payload.to_bytes())
+        except json.JSONDecodeError:
+            return
+        if isinstance(record, dict):
             name = str(sample.key_expr).rsplit("/", 1)[-1]
-            try:
-                record = json.loads(sample.payload.to_bytes())
-            except json.JSONDecodeError:
-                continue
-            if isinstance(record, dict):
-                out[name] = {str(k): str(v) for k, v in record.items()}
-        self._last_metadata = {**self._last_metadata, **out}
-        return self._last_metadata
+            self._queue.put(_MetaReply(name, {str(k): str(v) for k, v in record.items()}))
 
     def _report(self) -> RecordReport:
         lost: Counter[str] = Counter()

@@ -101,7 +101,7 @@ def test_round_trip_is_lossless_and_faster_than_20x_real_time(
     finished = json.loads(got["health"][-1][1])
     assert finished["status"] == "finished"
     assert finished["counters"] == {f"published_{t}": n for t, n in original.counts().items()}
-    assert rec.metadata == original.metadata
+    assert rec.metadata == original.metadata, recorder.output + replay_out
     assert {t: rec.schemas[t] for t in want} == {t: original.schemas[t] for t in want}
     # Real-time factor measured on the receiving side: data span over receive span.
     data = [m for m in rec.messages if m.topic != "health"]
@@ -274,3 +274,32 @@ def test_loop_replay_keeps_time_increasing(
     results = [dec.decode(m.topic, m.data) for m in rec.messages]
     assert all(isinstance(r, Message) for r in results), dec.counts()
     assert rec.counts()["surface"] > 2 * one_pass["surface"]
+
+
+def test_recorder_joining_late_asks_for_the_metadata_it_missed(
+    field_log: Path, zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path
+) -> None:
+    original = read_log(field_log)
+    player = start_service(
+        "replay",
+        str(field_log),
+        "--rig-id",
+        "LJ",
+        "--connect",
+        zenoh_router,
+        "--rate",
+        "5",
+        "--no-progress",
+        "--wait-subscriber",
+        "0",
+    )
+    player.wait_for("zenoh client")
+    time.sleep(1.0)  # the announcement ahead of the data is gone by now
+    out = tmp_path / "rec"
+    recorder = _record(start_service, "LJ", out, zenoh_router)
+    _wait_recorded(out, {"surface": 3})
+    assert recorder.stop(signal.SIGTERM) == 0
+    player.kill()
+    assert "lost" in recorder.output and "missed at start" in recorder.output
+    (log,) = (read_log(f) for f in _recorded(out))
+    assert log.metadata == original.metadata, recorder.output
