@@ -150,12 +150,12 @@ def test_divergence_reinitializes_and_reports(field: Path) -> None:
 
 def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path) -> None:
     path = tmp_path / "wits.mcap"
-    generate(GenerateSettings("field", duration_s=60.0, seed=2, surface_hz=1.0), path)
+    generate(GenerateSettings("field", duration_s=120.0, seed=2, surface_hz=1.0), path)
     s, run = _score(path, use_downhole=False)
     assert s["stick_slip_resolved"] is False
     assert not run.estimates[-1].resolved
-    # 0.98 here, 1.0 on seed 1: 50 scored samples, so 0.99 is one miss away
-    assert s["realtime"]["all"]["coverage_2sigma"] >= 0.8
+    # the real-time filter stays consistent (seeds 1-3: 0.94, 0.96, 0.96 over ~110 samples)
+    assert 0.85 <= s["realtime"]["all"]["coverage_2sigma"] <= 0.99
 
 
 def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:

@@ -10,9 +10,11 @@ posterior). Once ``lag + block`` records are buffered, one backward pass
 smooths the oldest ``block`` records, each with at least ``lag`` steps of later data,
 and emits the estimates at their surface samples. The gain G_k is computed once, when
 record k+1 arrives, so a pass is matrix products only; batching ``block`` records per
-pass keeps it at (lag + block) / block backward steps per grid step. The estimates come
-out between ``lag`` and ``lag + block`` steps late. A state known exactly in the prior
-(a held bit's speed when no bit-torque noise is set) is left out of the gain
+pass keeps it at (lag + block) / block backward steps per grid step. A pass is not run
+at once but spread over the next ``block`` grid steps, a few backward steps each, so no
+single sample carries it (a live service's per-sample time stays flat). The estimates
+come out between ``lag`` and ``lag + 2 block`` steps late. A state known exactly in the
+prior (a held bit's speed when no bit-torque noise is set) is left out of the gain
 (pseudo-inverse).
 
 The torque on bit of step k is the filter's TOB of that step corrected to first order
@@ -54,6 +56,7 @@ class FixedLagSmoother:
         # arrives: the backward pass is then matrix products only
         self._gains: deque[np.ndarray] = deque()
         self._before: tuple[np.ndarray, np.ndarray, StepRecord] | None = None
+        self._pass: _Pass | None = None
 
     def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
         out: list[SmoothedEstimate] = []
@@ -64,54 +67,87 @@ class FixedLagSmoother:
             if self._buf:
                 self._gains.append(_gain(self._buf[-1], r))
             self._buf.append(r)
-            if len(self._buf) >= self.lag + self.block:
-                out += self._smooth(self.block)
+            if self._pass is None and len(self._buf) >= self.lag + self.block:
+                self._pass = _Pass(list(self._buf), list(self._gains), self.block)
+            if self._pass is not None and self._pass.advance(self._pass.steps_per_push):
+                out += self._finish_pass()
         return out
 
     def flush(self) -> list[SmoothedEstimate]:
         """Smooth and emit everything buffered (end of the data)."""
-        return self._smooth(len(self._buf))
+        out: list[SmoothedEstimate] = []
+        if self._pass is not None:
+            self._pass.advance(None)
+            out += self._finish_pass()
+        if self._buf:
+            self._pass = _Pass(list(self._buf), list(self._gains), len(self._buf))
+            self._pass.advance(None)
+            out += self._finish_pass()
+        return out
 
     def reset(self) -> None:
         self._buf.clear()
         self._gains.clear()
         self._before = None
+        self._pass = None
 
-    def _smooth(self, count: int) -> list[SmoothedEstimate]:
-        if not self._buf:
-            return []
-        recs = list(self._buf)
-        gains = list(self._gains)
-        n = len(recs)
-        xs = [np.empty(0)] * n
-        ps = [np.empty(0)] * n
-        xs[-1], ps[-1] = recs[-1].x_post, recs[-1].p_post
-        for j in range(n - 2, -1, -1):
-            r, nxt, g = recs[j], recs[j + 1], gains[j]
-            xs[j] = r.x_post + g @ (xs[j + 1] - nxt.x_prior)
-            ps[j] = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
+    def _finish_pass(self) -> list[SmoothedEstimate]:
+        pas = self._pass
+        assert pas is not None and pas.done
+        self._pass = None
         out = []
-        for j in range(count):
-            r = recs[j]
+        for j in range(pas.count):
+            r = pas.recs[j]
             if r.surface_t_ns:
-                prev = (xs[j - 1], ps[j - 1], recs[j - 1]) if j > 0 else self._before
+                prev = (pas.xs[j - 1], pas.ps[j - 1], pas.recs[j - 1]) if j > 0 else self._before
                 tob, tob_var = r.tob_nm, 0.0
                 if prev is not None:
                     x_s, p_s, rec_prev = prev
                     tob = r.tob_nm + float(r.tob_grad @ (x_s - rec_prev.x_post))
                     tob_var = float(r.tob_grad @ p_s @ r.tob_grad)
-                w = float(xs[j][self.ib]) / RAD_S_PER_RPM
-                w_std = math.sqrt(max(float(ps[j][self.ib, self.ib]), 0.0)) / RAD_S_PER_RPM
+                w = float(pas.xs[j][self.ib]) / RAD_S_PER_RPM
+                w_std = math.sqrt(max(float(pas.ps[j][self.ib, self.ib]), 0.0)) / RAD_S_PER_RPM
                 for t_ns in r.surface_t_ns:
                     out.append(
                         SmoothedEstimate(t_ns, w, w_std, tob, math.sqrt(max(tob_var, 0.0)), r.mode)
                     )
-        self._before = (xs[count - 1], ps[count - 1], recs[count - 1])
-        for _ in range(count):
+        last = pas.count - 1
+        self._before = (pas.xs[last], pas.ps[last], pas.recs[last])
+        for _ in range(pas.count):
             self._buf.popleft()
             if self._gains:
                 self._gains.popleft()
         return out
+
+
+class _Pass:
+    """One backward pass over a snapshot of the buffer, run a few steps at a time; the
+    smoothed states of its oldest ``count`` records are final once it is ``done``."""
+
+    def __init__(self, recs: list[StepRecord], gains: list[np.ndarray], count: int) -> None:
+        n = len(recs)
+        self.recs, self.gains, self.count = recs, gains, count
+        self.xs: list[np.ndarray] = [np.empty(0)] * n
+        self.ps: list[np.ndarray] = [np.empty(0)] * n
+        self.xs[-1], self.ps[-1] = recs[-1].x_post, recs[-1].p_post
+        self.j = n - 2
+        # done within ``count`` pushes: the next pass can start as this one ends
+        self.steps_per_push = math.ceil(n / count)
+
+    @property
+    def done(self) -> bool:
+        return self.j < 0
+
+    def advance(self, steps: int | None) -> bool:
+        """Run up to ``steps`` backward steps (all with None); True once done."""
+        stop = -1 if steps is None else max(self.j - steps, -1)
+        xs, ps, recs, gains = self.xs, self.ps, self.recs, self.gains
+        for j in range(self.j, stop, -1):
+            r, nxt, g = recs[j], recs[j + 1], gains[j]
+            xs[j] = r.x_post + g @ (xs[j + 1] - nxt.x_prior)
+            ps[j] = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
+        self.j = stop
+        return self.done
 
 
 def _gain(r: StepRecord, nxt: StepRecord) -> np.ndarray:
