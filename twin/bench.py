@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from twin.analysis.modes import natural_frequencies
 from twin.data import model_path, rig_path
+from twin.errors import TwinError
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.reference import simulate_reference
@@ -184,11 +185,14 @@ def bench_estimator(duration_s: float = 30.0) -> dict[str, Any]:
 
 
 def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
-    """The live service on loopback: an in-process router, ``TwinService`` and a replay;
-    latency from the replay's publish of a surface sample to the receipt of its bit_state
-    at 1x (surface only, so no stream holds the reorder window), and whether it keeps up
-    at 20x (nothing dropped, a bit_state for every surface sample)."""
+    """The live service as deployed, on loopback: ``twin router`` and ``twin run`` in their
+    own processes, the replay here. Latency from the replay's publish of a surface sample
+    to the receipt of its bit_state at 1x (surface only, so no stream holds the reorder
+    window); the per-sample processing p99 is the service's own figure (its final health
+    report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample)."""
     import socket
+    import subprocess
+    import sys
     import tempfile
     import threading
     from pathlib import Path
@@ -196,39 +200,33 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     from replay import codec
     from replay.mcaplog import read_log
     from replay.player import ReplaySettings, replay_log
-    from replay.topics import key
+    from replay.topics import HEALTH, key
     from replay.zenoh_io import ZenohSettings, open_session
-    from twin.estimate.filter import FilterConfig
-    from twin.services.twin_service import TwinService
+    from twin.services.twin_service import SERVICE, liveliness_key
+
+    def twin(*args: str) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(
+            [sys.executable, "-m", "twin", *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
-    router = open_session(ZenohSettings("router", listen=(endpoint,)))
     out: dict[str, Any] = {}
+    procs = [twin("router", "--listen", endpoint)]
     try:
         with tempfile.TemporaryDirectory() as d:
             log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
         n_surface = log.counts()["surface"]
+        session = _open_when_up(open_session, ZenohSettings("client", connect=(endpoint,)))
         for rate, label in ((1.0, "1x"), (20.0, "20x")):
             rig_id = f"bench-{label}"
-            client = ZenohSettings("client", connect=(endpoint,))
-            svc_session, pub_session = open_session(client), open_session(client)
-            svc = TwinService(
-                svc_session,
-                rig_id,
-                load_rig(rig_path("field-5200m")),
-                model_path("field-model1"),
-                FilterConfig(use_downhole=False),
-                say=lambda _: None,
-                sensors_from_replay=False,
-            )
-            svc.start()
-            sent: dict[int, float] = {}
             got: dict[int, float] = {}
+            pub_times: dict[int, float] = {}
+            final: list[dict[str, Any]] = []
             lock = threading.Lock()
-            for m in log.of_topic("surface"):
-                sent[codec.parse("surface", m.data).t_ns] = 0.0  # type: ignore[union-attr]
 
             def on_bit(sample: Any, got: dict[int, float] = got, lock: Any = lock) -> None:
                 t = time.perf_counter()
@@ -236,41 +234,94 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
                 with lock:
                     got[msg.t_ns] = t  # type: ignore[union-attr]
 
-            sub = pub_session.declare_subscriber(key(rig_id, "bit_state"), on_bit)
-            pub_times: dict[int, float] = {}
-            # stamp the publish time of each surface sample through a matching subscriber
-            # on the publishing session (same process clock, no change to the player)
-
+            # the publish time of each surface sample, through a matching subscriber on the
+            # publishing session (same process clock, no change to the player)
             def on_surface(sample: Any, pub_times: dict[int, float] = pub_times) -> None:
                 msg = codec.parse("surface", sample.payload.to_bytes())
                 pub_times[msg.t_ns] = time.perf_counter()  # type: ignore[union-attr]
 
-            tap = pub_session.declare_subscriber(key(rig_id, "surface"), on_surface)
+            def on_health(sample: Any, final: list[dict[str, Any]] = final) -> None:
+                msg = codec.parse(HEALTH.name, sample.payload.to_bytes())
+                if isinstance(msg, codec.Message) and msg["status"] == "finished":
+                    final.append(dict(msg.fields))
+
+            subs = [
+                session.declare_subscriber(key(rig_id, "bit_state"), on_bit),
+                session.declare_subscriber(key(rig_id, "surface"), on_surface),
+                session.declare_subscriber(key(rig_id, HEALTH.name, SERVICE), on_health),
+            ]
+            svc = twin(
+                "run",
+                "--rig",
+                str(rig_path("field-5200m")),
+                "--model",
+                str(model_path("field-model1")),
+                "--rig-id",
+                rig_id,
+                "--connect",
+                endpoint,
+                "--no-downhole",
+            )
+            procs.append(svc)
+            _wait_alive(session, liveliness_key(rig_id))
             replay_log(
                 log,
-                pub_session,
-                ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=2.0),
+                session,
+                ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=5.0),
             )
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline and len(got) < n_surface:
                 time.sleep(0.05)
+            svc.terminate()
+            svc.wait(timeout=30)
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline and not final:
+                time.sleep(0.05)
+            for sub in subs:
+                sub.undeclare()
+            counters = final[0]["counters"] if final else {}
             lat = [got[t] - pub_times[t] for t in got if t in pub_times]
             out[f"svc_{label}_bit_states"] = len(got)
             out[f"svc_{label}_surface_samples"] = n_surface
-            out[f"svc_{label}_dropped"] = int(svc.counters["dropped_queue_full"])
-            out[f"svc_{label}_processing_p99_ms"] = svc.latency_percentile_s(99) * 1e3
+            out[f"svc_{label}_dropped"] = int(counters.get("dropped_queue_full", 0))
+            if "processing_p99_us" in counters:
+                out[f"svc_{label}_processing_p99_ms"] = counters["processing_p99_us"] / 1e3
             if lat:
                 out[f"svc_{label}_e2e_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
                 out[f"svc_{label}_e2e_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
-            out[f"svc_{label}_kept_up"] = len(got) == n_surface and out[f"svc_{label}_dropped"] == 0
-            tap.undeclare()
-            sub.undeclare()
-            svc.stop()
-            svc_session.close()
-            pub_session.close()
+            out[f"svc_{label}_kept_up"] = bool(
+                final and len(got) == n_surface and out[f"svc_{label}_dropped"] == 0
+            )
+        session.close()
     finally:
-        router.close()
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=10)
     return out
+
+
+def _open_when_up(open_fn: Callable[[Any], Any], settings: Any, timeout_s: float = 20.0) -> Any:
+    """A session to a router that is still starting: retried until it answers."""
+    from replay import TransportError
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return open_fn(settings)
+        except TransportError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def _wait_alive(session: Any, token_key: str, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if list(session.liveliness().get(token_key, timeout=1.0)):
+            return
+        time.sleep(0.2)
+    raise TwinError(f"no live service at {token_key} after {timeout_s} s")
 
 
 def bench_alerts() -> dict[str, Any]:
