@@ -1,7 +1,11 @@
 """Formation change: sequential change-point detection on the normalized drilling response.
 
-Quantities, each averaged over the averaging span (``avg_s``, or the stick-slip window while
-the bit stick-slips, so that averages cover whole cycles):
+Quantities, each averaged over the averaging span: ``avg_s``, or one stick-slip period while
+the bit stick-slips (the SS window while no period is known), and then over the samples
+where the bit slips (speed above ``slip_rel`` SRPM): while the bit is stuck its torque is
+the string's wind-up, not the rock's response, while in slip it is the kinetic bit-rock
+torque, so a change of the rock shows in the first slip phase after it instead of in the
+cycle-averaged torque, which follows only as the cycle adapts (seed 000, Eq. 5/7):
 
 * effective bit friction mu = TOB / (WOB R_bit) (TOB from the twin's estimate when present);
 * mechanical specific energy MSE = WOB / A + 2 pi N TOB / (A ROP), A = pi R_bit^2, N the
@@ -16,7 +20,8 @@ g+ = max(0, g+ + (r - k) dt) and g- = max(0, g- - (r + k) dt), k = drift_rel + n
 The change time is the last time the alarming sum was zero. The baseline is learnt for
 ``baseline_s`` after ``settle_s``, and again after every set-point change, every change of
 the stick-slip alert state (raised or not) and every alarm: neither a WOB/RPM step nor a
-stick-slip onset is taken for a formation change.
+stick-slip onset is taken for a formation change. In stick-slip the settle and learn times
+count in periods (``settle_windows``, ``baseline_windows``).
 """
 
 from __future__ import annotations
@@ -40,8 +45,9 @@ class FormationSettings:
     avg_s: float = 2.0
     settle_s: float = 5.0
     baseline_s: float = 10.0
-    settle_windows: float = 2.0  # in stick-slip: settle at least this many SS windows
-    baseline_windows: float = 4.0  # in stick-slip: learn at least this many SS windows
+    settle_windows: float = 2.0  # in stick-slip: settle at least this many periods
+    baseline_windows: float = 4.0  # in stick-slip: learn at least this many periods
+    slip_rel: float = 0.5  # in stick-slip: the bit slips above this fraction of SRPM
     drift_rel: float = 0.05
     noise_sigmas: float = 3.0
     threshold_rel_s: float = 0.3
@@ -183,7 +189,7 @@ def evaluate(
     st: FormationState,
     t_s: float,
     regime: tuple[int, float],
-    window_s: float,
+    cycle_s: float,
     srpm_rad_s: float,
     radius_m: float | None,
     rop_m_s: float | None,
@@ -191,15 +197,17 @@ def evaluate(
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """One evaluation at ``t_s``; ``regime`` = (1 while a stick-slip alert is raised else 0,
-    time of the last set-point change)."""
+    time of the last set-point change); ``cycle_s`` = the stick-slip period (or window)."""
     in_ss = regime[0] > 0
-    settle = max(s.settle_s, s.settle_windows * window_s) if in_ss else s.settle_s
-    span = max(s.avg_s, window_s) if in_ss else s.avg_s
+    settle = max(s.settle_s, s.settle_windows * cycle_s) if in_ss else s.settle_s
+    span = max(s.avg_s, cycle_s) if in_ss else s.avg_s
     if regime != st.regime:
         st = evolve(st, regime=regime, phase="settle", phase_until_s=t_s + settle, learnt=())
-    samples = st.samples.seal(t_s - max(span, window_s))
+    samples = st.samples.seal(t_s - max(span, cycle_s))
     st = evolve(st, samples=samples)
     rows = samples.since(t_s - span)
+    if in_ss:
+        rows = rows[rows[:, 3] > s.slip_rel * srpm_rad_s]
     if rows.shape[0] < 3 or rows[-1, 0] - rows[0, 0] < s.min_coverage * span:
         return st, None
     x = _values(rows, radius_m, rop_m_s, srpm_rad_s, s)
@@ -208,7 +216,7 @@ def evaluate(
     mu_name = "mu" if radius_m else NO_RADIUS_NAME
     if st.phase == "settle":
         if t_s >= st.phase_until_s:
-            learn = max(s.baseline_s, s.baseline_windows * window_s) if in_ss else s.baseline_s
+            learn = max(s.baseline_s, s.baseline_windows * cycle_s) if in_ss else s.baseline_s
             st = evolve(st, phase="learn", phase_until_s=t_s + learn, learnt=())
         return st, None
     if st.phase == "learn":

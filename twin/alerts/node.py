@@ -156,7 +156,7 @@ def _evaluate(st: NodeState, t_ns: int) -> tuple[NodeState, list[dict[str, Any]]
             st.fm,
             t_s,
             (int(ss.klass >= s.stick_slip.raise_level), st.op.t_change_s),
-            ss.window_s(s.stick_slip),
+            ss.period_s or ss.window_s(s.stick_slip),
             st.op.srpm_rad_s,
             st.config.bit_radius_m,
             st.op.rop_m_s.value,
