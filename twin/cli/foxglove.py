@@ -1,0 +1,61 @@
+"""``twin foxglove``: live view of a rig's twin topics in Foxglove (WebSocket server)."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+
+from twin.cli import add_zenoh_options
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "foxglove",
+        help="serve drill/<rig-id>/** over the Foxglove WebSocket protocol (extra 'foxglove')",
+    )
+    p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
+    add_zenoh_options(p)
+    p.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address the WebSocket server binds (default 127.0.0.1; it has no authentication)",
+    )
+    p.add_argument(
+        "--port", type=int, default=8765, help="WebSocket port (default 8765; 0: any free port)"
+    )
+    p.add_argument("--queue-size", type=int, default=5000, help="bounded receive queue length")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from replay.zenoh_io import open_service_session, stop_on_signals
+    from twin.services.foxglove_bridge import BridgeSettings, FoxgloveBridge, import_foxglove
+
+    say = functools.partial(print, flush=True)
+    settings = BridgeSettings(
+        rig_id=args.rig_id, host=args.host, port=args.port, queue_size=args.queue_size
+    )
+    import_foxglove()  # a missing extra fails before any network setup
+    if not settings.loopback:
+        print(
+            f"twin foxglove: warning: serving on {args.host} without authentication; "
+            "anyone who reaches this port sees the rig's data (see deploy/foxglove.md)",
+            file=sys.stderr,
+            flush=True,
+        )
+    session, how = open_service_session(args.connect, args.config)
+    try:
+        bridge = FoxgloveBridge(session, settings, say)
+        with stop_on_signals() as stop:
+            url = bridge.start()
+            try:
+                say(f"twin foxglove: {how}; rig id {args.rig_id}; serving on {url}: ready")
+                while not stop.wait(0.2):
+                    pass
+            finally:
+                bridge.stop()
+        say(f"twin foxglove: stopped ({bridge.summary()})")
+    finally:
+        session.close()
+    return 0

@@ -1,0 +1,229 @@
+"""``twin foxglove``: a rig's Zenoh topics served live over the Foxglove WebSocket protocol.
+
+The bridge subscribes to ``drill/R/**`` and offers every topic of the data-plane contract
+(``replay.topics``) as a Foxglove channel named by its Zenoh key (``drill/R/twin/bit_state``,
+``drill/R/health/twin``, ...), with the project's JSON Schema (schema encoding
+``jsonschema``, message encoding ``json``). Each message goes out as received, with log time
+= its ``t_ns``. Zenoh callbacks only enqueue; one worker thread validates
+(``replay.codec``) and logs, so a slow viewer never stalls the receive thread. The queue is
+bounded: when full, the oldest sample is dropped and counted. Invalid payloads are counted
+by reason and skipped; keys outside the contract are counted as foreign.
+The bridge only subscribes (no publisher, no liveliness token), so it fits the viewer role
+of an access-control configuration. The WebSocket server has no authentication: it binds
+loopback unless told otherwise (``deploy/foxglove.md``).
+foxglove-sdk is an optional extra (``pip install 'drill-twin[foxglove]'``), imported only
+when a bridge starts.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import threading
+from collections import Counter, deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
+
+import zenoh
+
+import schemas
+from replay import codec
+from replay.topics import ALERT, TOPICS, Topic, check_rig_id, key, rig_keys, topic_of_key
+from twin.errors import TwinError
+
+SERVICE = "foxglove"
+DEFAULT_PORT = 8765  # the Foxglove app's default for a WebSocket connection
+INSTALL_HINT = "pip install 'drill-twin[foxglove]'"
+# Several alerts may share one t_ns (one raised, another cleared by the same sample), so
+# alerts are validated without the per-stream time-order checks.
+_UNORDERED = frozenset({ALERT.name})
+
+
+class FoxgloveUnavailable(TwinError):
+    """foxglove-sdk is not installed (the ``foxglove`` extra)."""
+
+
+def import_foxglove() -> ModuleType:
+    try:
+        import foxglove
+    except ImportError as err:
+        raise FoxgloveUnavailable(
+            f"the Foxglove live view needs foxglove-sdk: {INSTALL_HINT} ({err})"
+        ) from err
+    return foxglove
+
+
+@dataclass(frozen=True)
+class BridgeSettings:
+    rig_id: str
+    host: str = "127.0.0.1"
+    port: int = DEFAULT_PORT
+    queue_size: int = 5000
+    max_future_s: float = codec.DEFAULT_MAX_FUTURE_S
+
+    def __post_init__(self) -> None:
+        check_rig_id(self.rig_id)
+        if not 0 <= self.port <= 65535:
+            raise TwinError(f"--port must be in 0..65535, got {self.port!r}")
+        if self.queue_size < 1:
+            raise TwinError(f"--queue-size must be >= 1, got {self.queue_size!r}")
+
+    @property
+    def loopback(self) -> bool:
+        if self.host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(self.host).is_loopback
+        except ValueError:
+            return False
+
+
+def ws_url(host: str, port: int) -> str:
+    return f"ws://[{host}]:{port}" if ":" in host else f"ws://{host}:{port}"
+
+
+@dataclass(frozen=True)
+class _Sample:
+    key: str
+    payload: bytes
+
+
+class FoxgloveBridge:
+    """Zenoh subscriber, worker thread and Foxglove channels of one rig; ``start``/``stop``."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        settings: BridgeSettings,
+        say: Callable[[str], None] = print,
+    ) -> None:
+        self._session = session
+        self._s = settings
+        self._say = say
+        self._fox = import_foxglove()
+        self._context = self._fox.Context()
+        self._channels: dict[str, Any] = {}  # Zenoh key -> foxglove.Channel (worker thread)
+        self._queue: deque[_Sample] = deque(maxlen=settings.queue_size)
+        self._cond = threading.Condition()
+        self._decoder = codec.Decoder(max_future_s=settings.max_future_s)
+        self.counters: Counter[str] = Counter()
+        self._stop = threading.Event()
+        self._worker = threading.Thread(target=self._work, name="foxglove-worker", daemon=True)
+        self._server: Any = None
+        self._sub: zenoh.Subscriber | None = None
+
+    # ------------------------------------------------------------ lifecycle
+
+    def start(self) -> str:
+        """Advertise the rig's channels, serve them and subscribe; return the ws:// URL."""
+        for t in TOPICS.values():
+            if not t.per_service:
+                self._channel(key(self._s.rig_id, t.name), t)
+        try:
+            self._server = self._fox.start_server(
+                name=f"drill-twin {self._s.rig_id}",
+                host=self._s.host,
+                port=self._s.port,
+                context=self._context,
+                server_listener=_Listener(self._say),
+            )
+        except Exception as err:  # the SDK raises its own error types for bind failures
+            raise TwinError(
+                f"cannot serve Foxglove WebSocket on {ws_url(self._s.host, self._s.port)}: {err}"
+            ) from err
+        self._worker.start()
+        self._sub = self._session.declare_subscriber(rig_keys(self._s.rig_id), self._on_sample)
+        return ws_url(self._s.host, int(self._server.port))
+
+    def stop(self) -> None:
+        if self._sub is not None:
+            self._sub.undeclare()
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._worker.is_alive():
+            self._worker.join(timeout=10)
+        if self._server is not None:
+            self._server.stop()
+        for ch in self._channels.values():
+            ch.close()
+
+    # ------------------------------------------------------------ receive side
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            if len(self._queue) == self._queue.maxlen:
+                self.counters["dropped_queue_full"] += 1
+            self._queue.append(_Sample(str(sample.key_expr), sample.payload.to_bytes()))
+            self._cond.notify()
+
+    # ------------------------------------------------------------ worker
+
+    def _work(self) -> None:
+        while True:
+            with self._cond:
+                while not self._queue and not self._stop.is_set():
+                    self._cond.wait(timeout=0.2)
+                if not self._queue:
+                    return  # stopped and drained
+                batch = list(self._queue)
+                self._queue.clear()
+            for s in batch:
+                self._forward(s)
+
+    def _forward(self, s: _Sample) -> None:
+        self.counters["received"] += 1
+        t = topic_of_key(self._s.rig_id, s.key)
+        if t is None:
+            self.counters["foreign"] += 1
+            return
+        if t.name in _UNORDERED:
+            msg = codec.parse(t.name, s.payload)
+        else:
+            msg = self._decoder.decode(t.name, s.payload)
+        if isinstance(msg, codec.Reject):
+            self.counters[f"rejected_{msg.reason}"] += 1
+            return
+        self._channel(s.key, t).log(s.payload, log_time=msg.t_ns)
+        self.counters[f"logged_{t.name}"] += 1
+
+    def _channel(self, key_expr: str, t: Topic) -> Any:
+        """The channel of a key, advertised on first use (health: one per service)."""
+        ch = self._channels.get(key_expr)
+        if ch is None:
+            schema = self._fox.Schema(
+                name=t.schema_name,
+                encoding="jsonschema",
+                data=json.dumps(schemas.load(t.schema_name)).encode("utf-8"),
+            )
+            ch = self._fox.Channel(
+                key_expr, schema=schema, message_encoding="json", context=self._context
+            )
+            self._channels[key_expr] = ch
+        return ch
+
+    def _by(self, prefix: str) -> dict[str, int]:
+        return {k.removeprefix(prefix): n for k, n in self.counters.items() if k.startswith(prefix)}
+
+    def summary(self) -> str:
+        logged, rejected = self._by("logged_"), self._by("rejected_")
+        return (
+            f"received {self.counters['received']}, logged {sum(logged.values())} {logged}, "
+            f"rejected {sum(rejected.values())} {rejected}, "
+            f"dropped {self.counters['dropped_queue_full']}, foreign {self.counters['foreign']}"
+        )
+
+
+class _Listener:
+    """Says which channels viewers subscribe to (called on the SDK's thread; prints only)."""
+
+    def __init__(self, say: Callable[[str], None]) -> None:
+        self._say = say
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self._say(f"foxglove: client {client.id} subscribed to {channel.topic}")
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        self._say(f"foxglove: client {client.id} unsubscribed from {channel.topic}")
