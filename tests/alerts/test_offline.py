@@ -79,18 +79,19 @@ def test_formation_change_detected_within_10_s(
     assert len(_kind(result.records, "stick_slip")) == 1  # the schedule's own episode
 
 
-@pytest.mark.parametrize(("mu_scale", "seed"), [(1.25, 1), (0.8, 2)])
+@pytest.mark.parametrize(("mu_scale", "seed"), [(1.25, 1), (0.8, 4)])
 def test_formation_change_in_full_stick_slip_detected_within_10_s(
     make_log: MakeLog, mu_scale: float, seed: int
 ) -> None:
-    # field string in stick-slip from ~12 s on; the schedule's WOB step is at 150 s
-    effect = ("formation_change", {"t": 120.0, "mu_scale": mu_scale})
-    path = make_log("field", seed, (effect,), duration_s=300.0)
+    # field string in stick-slip from ~12 s to the end; the schedule's WOB step at 200 s
+    # (seed 4 once took the first cycles after it for a change), the change at 300 s
+    effect = ("formation_change", {"t": 300.0, "mu_scale": mu_scale})
+    path = make_log("field", seed, (effect,), duration_s=400.0)
     result = run_offline(path, NodeConfig())
     (ss,) = _kind(result.records, "stick_slip")
     assert ss["t_raise_s"] < 20.0 and ss["t_clear_s"] is None
     (rec,) = _kind(result.records, "formation_change")  # and none at the WOB step
-    assert 120.0 < rec["t_raise_s"] <= 130.0, rec
+    assert 300.0 < rec["t_raise_s"] <= 310.0, rec
     assert rec["evidence"]["quantities"]["mu_change_pct"] == pytest.approx(
         (mu_scale - 1) * 100, abs=5
     )

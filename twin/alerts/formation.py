@@ -5,7 +5,9 @@ the bit stick-slips (the SS window while no period is known), and then over the 
 where the bit slips (speed above ``slip_rel`` SRPM): while the bit is stuck its torque is
 the string's wind-up, not the rock's response, while in slip it is the kinetic bit-rock
 torque, so a change of the rock shows in the first slip phase after it instead of in the
-cycle-averaged torque, which follows only as the cycle adapts (seed 000, Eq. 5/7):
+cycle-averaged torque, which follows only as the cycle adapts (seed 000, Eq. 5/7). The
+kinetic torque depends on the slip speed, so a span whose mean slip speed is more than
+``slip_moved_rel`` off the baseline's (an atypical cycle) is not compared:
 
 * effective bit friction mu = TOB / (WOB R_bit) (TOB from the twin's estimate when present);
 * mechanical specific energy MSE = WOB / A + 2 pi N TOB / (A ROP), A = pi R_bit^2, N the
@@ -19,8 +21,10 @@ g+ = max(0, g+ + (r - k) dt) and g- = max(0, g- - (r + k) dt), k = drift_rel + n
 * std(r) over the baseline; an alarm when g+ or g- reaches threshold_rel_s, on mu or MSE.
 The change time is the last time the alarming sum was zero. The baseline is learnt for
 ``baseline_s`` after ``settle_s``, and again after every set-point change, every change of
-the stick-slip alert state (raised or not) and every alarm: neither a WOB/RPM step nor a
-stick-slip onset is taken for a formation change. In stick-slip the settle and learn times
+the stick-slip alert state (raised or not) and every alarm, and when the span's mean WOB
+moves off the baseline's by more than ``wob_moved_rel`` (a WOB step under way before it is
+recognized as one): neither a WOB/RPM step nor a stick-slip onset is taken for a formation
+change. In stick-slip the settle and learn times
 count in periods (``settle_windows``, ``baseline_windows``).
 """
 
@@ -37,6 +41,7 @@ from twin.units import RAD_S_PER_RPM
 
 NAMES = ("mu", "mse_pa", "doc_m", "mu_slope_per_rpm", "tob_nm", "wob_n", "bit_rpm")
 DETECTED = (0, 1)  # indices of NAMES the CUSUM watches
+WOB, RPM = NAMES.index("wob_n"), NAMES.index("bit_rpm")
 NO_RADIUS_NAME = "tob_per_wob_m"  # what mu is called when the bit radius is unknown
 
 
@@ -48,6 +53,8 @@ class FormationSettings:
     settle_windows: float = 2.0  # in stick-slip: settle at least this many periods
     baseline_windows: float = 4.0  # in stick-slip: learn at least this many periods
     slip_rel: float = 0.5  # in stick-slip: the bit slips above this fraction of SRPM
+    wob_moved_rel: float = 0.05  # the span's WOB this far off the baseline: a set-point move
+    slip_moved_rel: float = 0.2  # in stick-slip: a slip speed this far off is another cycle
     drift_rel: float = 0.05
     noise_sigmas: float = 3.0
     threshold_rel_s: float = 0.3
@@ -208,11 +215,11 @@ def evaluate(
     rows = samples.since(t_s - span)
     if in_ss:
         rows = rows[rows[:, 3] > s.slip_rel * srpm_rad_s]
-    if rows.shape[0] < 3 or rows[-1, 0] - rows[0, 0] < s.min_coverage * span:
-        return st, None
-    x = _values(rows, radius_m, rop_m_s, srpm_rad_s, s)
-    if x is None:
-        return st, None
+    x = None
+    if rows.shape[0] >= 3 and rows[-1, 0] - rows[0, 0] >= s.min_coverage * span:
+        x = _values(rows, radius_m, rop_m_s, srpm_rad_s, s)
+    if x is None:  # no sum over the time without a value: the next one weighs only itself
+        return evolve(st, t_prev_s=None), None
     mu_name = "mu" if radius_m else NO_RADIUS_NAME
     if st.phase == "settle":
         if t_s >= st.phase_until_s:
@@ -234,6 +241,12 @@ def evaluate(
             "cleared", t_s, t_s, 1.0, depth_m, q, (), mu_name
         )
     assert st.baseline is not None
+    wob_0 = st.baseline.mean[WOB]
+    if abs(x[WOB] / wob_0 - 1.0) > s.wob_moved_rel:
+        # the WOB is moving before the set-point change is recognized: learn anew after it
+        return evolve(st, phase="settle", phase_until_s=t_s + settle, learnt=()), None
+    if in_ss and abs(x[RPM] / st.baseline.mean[RPM] - 1.0) > s.slip_moved_rel:
+        return evolve(st, t_prev_s=None), None  # an atypical cycle: not comparable
     dt = t_s - (st.t_prev_s if st.t_prev_s is not None else t_s)
     cusums = tuple(
         None if c is None or not math.isfinite(x[i]) else c.update(t_s, dt, x[i])
