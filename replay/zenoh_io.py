@@ -3,6 +3,8 @@
 Services are clients of a router (``twin router``); without ``--connect`` a service joins
 a router on the default loopback endpoint if one answers and otherwise runs an embedded
 router listening there, so two services started without options still find each other.
+With ``--config`` and no ``--connect`` the endpoints are the config file's, and a refused
+connection is an error: a secured client never falls back to an unsecured embedded router.
 Multicast scouting is off: endpoints are always explicit.
 """
 
@@ -60,6 +62,8 @@ class ZenohSettings:
             parts.append("connect " + ",".join(self.connect))
         if self.listen:
             parts.append("listen " + ",".join(self.listen))
+        if self.config_file:
+            parts.append("config " + self.config_file)
         return " ".join(parts)
 
 
@@ -73,11 +77,13 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
 def service_settings(
     connect: Sequence[str] | None, config_file: str | Path | None = None
 ) -> ZenohSettings:
-    """Client of the given endpoints; with none, the default endpoint (see module doc)."""
+    """Client of the given endpoints; with none, the config file's, else the default one."""
     cfg = str(config_file) if config_file else None
     if connect:
         return ZenohSettings("client", connect=tuple(connect), config_file=cfg)
-    return ZenohSettings("client", connect=(DEFAULT_ENDPOINT,), config_file=cfg)
+    if cfg:
+        return ZenohSettings("client", config_file=cfg)
+    return ZenohSettings("client", connect=(DEFAULT_ENDPOINT,))
 
 
 def open_service_session(
@@ -88,9 +94,9 @@ def open_service_session(
     try:
         return open_session(settings), f"zenoh {settings.describe()}"
     except TransportError:
-        if connect:
+        if connect or config_file:
             raise
-    embedded = ZenohSettings("router", listen=(DEFAULT_ENDPOINT,), config_file=settings.config_file)
+    embedded = ZenohSettings("router", listen=(DEFAULT_ENDPOINT,))
     return open_session(embedded), f"zenoh embedded router, listen {DEFAULT_ENDPOINT}"
 
 
