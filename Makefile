@@ -12,8 +12,14 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,scale]'
 	touch $(STAMP)
 
+# `twin up` without a terminal: a generated 240 s field log (stick-slip, then a formation
+# change) replayed at 10x through router, twin, alerts and recorder; prints where the
+# recording and the diagnosis report are (the generated log is reused on the next run).
+DEMO_RATE ?= 10
+
 demo: $(STAMP)
 	mkdir -p $(OUT)
+	$(VENV)/bin/twin up --out $(OUT) --rate $(DEMO_RATE) --lines
 	$(VENV)/bin/twin simulate twin/data/rigs/field-5200m.yaml \
 	  --model twin/data/models/field-model1.yaml --srpm 120 --wob 244.2e3 --duration 60 \
 	  --start rest --plot $(OUT)/field-stick-slip.png --out $(OUT)/field-stick-slip.mcap

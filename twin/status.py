@@ -1,0 +1,384 @@
+"""What a rig's services are doing, as seen on the Zenoh network (``twin status``, ``twin up``).
+
+An ``Observer`` subscribes to ``drill/<rig>/**`` (``*`` for every rig) and keeps, per rig:
+message rates per topic over a sliding window, the first and last health report of each
+service (counter rates are their difference over the reports' time), the latest measured
+(downhole) and estimated (``bit_state``) bit speed with the filter's mode and innovation
+NIS mean, the active alerts and the last one. Live services are those holding a liveliness
+token ``drill/<rig>/alive/<service>``.
+
+The stick-slip index computed from the estimates is seed 000_51bd42a042b0634d Eq. 6,
+SS = (max - min) / (2 SRPM) of the bit speed over a window, with SRPM the surface set
+point (or the surface speed when the set point is not measured).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import zenoh
+
+from replay import ReplayError, TransportError, codec
+from replay.player import REPLAY_SERVICE
+from replay.topics import (
+    ALERT,
+    BIT_STATE,
+    DOWNHOLE,
+    HEALTH,
+    KEY_ROOT,
+    SURFACE,
+    check_rig_id,
+    topic_of_key,
+)
+from replay.zenoh_io import open_session, service_settings
+
+SS_WINDOW_S = 20.0  # data time of bit speed behind the computed SS index
+RATE_WINDOW_S = 2.0  # wall time behind the live message rates
+DROP_PREFIXES = ("dropped", "missed", "lost")
+REJECT_PREFIX = "rejected_"
+RATE_PREFIXES = ("received", "processed", "published")
+
+
+def rig_pattern(rig_id: str) -> str:
+    """``*`` (every rig) or one checked rig id."""
+    return "*" if rig_id in ("*", "all") else check_rig_id(rig_id)
+
+
+def alive_services(
+    session: zenoh.Session, rig_id: str, timeout_s: float = 1.0
+) -> set[tuple[str, str]]:
+    """(rig, service) of every liveliness token ``drill/<rig>/alive/<service>``."""
+    expr = f"{KEY_ROOT}/{rig_pattern(rig_id)}/alive/*"
+    try:
+        replies = session.liveliness().get(expr, timeout=timeout_s)
+        keys = [str(r.ok.key_expr) for r in replies if r.ok is not None]
+    except zenoh.ZError as err:
+        raise TransportError(f"liveliness query {expr}: {err}") from err
+    out = set()
+    for k in keys:
+        parts = k.split("/")
+        if len(parts) == 4:
+            out.add((parts[1], parts[3]))
+    return out
+
+
+@dataclass(frozen=True)
+class ServiceStatus:
+    rig_id: str
+    service: str
+    alive: bool
+    status: str | None = None  # of the last health report
+    message: str = ""
+    uptime_s: float | None = None
+    lag_s: float | None = None
+    health_age_s: float | None = None  # wall time since the last report arrived
+    rates_hz: dict[str, float] = field(default_factory=dict)  # counter increase per s
+    drops: dict[str, int] = field(default_factory=dict)
+    rejects: dict[str, int] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FilterStatus:
+    mode: str
+    bit_rpm: float
+    bit_rpm_std: float
+    nis_mean: float | None
+    stale: bool
+
+
+@dataclass(frozen=True)
+class RigStatus:
+    rig_id: str
+    services: tuple[ServiceStatus, ...]
+    topic_rates_hz: dict[str, float]
+    measured_bit_rpm: float | None
+    filter: FilterStatus | None
+    ss_pct: float | None  # computed from the estimates over SS_WINDOW_S
+    ss_alert_pct: float | None  # of the active stick-slip alert
+    active_alerts: tuple[dict[str, Any], ...]
+    last_alert: dict[str, Any] | None
+    replay_finished: bool
+    invalid: int  # messages on the rig's keys that failed validation
+
+
+@dataclass
+class _Health:
+    first: dict[str, Any]
+    last: dict[str, Any]
+    received_s: float  # monotonic time of the last report
+
+
+@dataclass
+class _Rig:
+    """Mutable per-rig state of an observer (guarded by the observer's lock)."""
+
+    arrivals: dict[str, deque[float]] = field(default_factory=dict)
+    health: dict[str, _Health] = field(default_factory=dict)
+    measured_bit_rpm: float | None = None
+    bit_state: dict[str, Any] | None = None
+    bit_rpm: deque[tuple[float, float]] = field(default_factory=deque)  # (t_s, rpm)
+    srpm: float | None = None
+    active: dict[str, dict[str, Any]] = field(default_factory=dict)
+    last_alert: dict[str, Any] | None = None
+    replay_finished: bool = False
+    invalid: int = 0
+
+
+def counter_rates(first: dict[str, Any], last: dict[str, Any]) -> dict[str, float]:
+    """Rates (per s) of the flow counters between two health reports of one service."""
+    dt = (last["t_ns"] - first["t_ns"]) / 1e9
+    if dt <= 0:
+        return {}
+    a, b = first.get("counters", {}), last.get("counters", {})
+    return {
+        k: max(0.0, (v - a.get(k, 0)) / dt)
+        for k, v in sorted(b.items())
+        if k.startswith(RATE_PREFIXES)
+    }
+
+
+def _ss_pct(samples: Iterable[tuple[float, float]], srpm: float | None) -> float | None:
+    rpm = [r for _, r in samples]
+    if len(rpm) < 2 or not srpm or srpm <= 0:
+        return None
+    return (max(rpm) - min(rpm)) / (2.0 * srpm) * 100.0
+
+
+class Observer:
+    """Subscribes to a rig's keys (``*``: all rigs) until ``close``; ``snapshot`` any time."""
+
+    def __init__(
+        self, session: zenoh.Session, rig_id: str, rate_window_s: float = RATE_WINDOW_S
+    ) -> None:
+        self._rig_pattern = rig_pattern(rig_id)
+        self._window_s = rate_window_s
+        self._lock = threading.Lock()
+        self._rigs: dict[str, _Rig] = {}
+        self._started = time.monotonic()
+        self._sub = session.declare_subscriber(
+            f"{KEY_ROOT}/{self._rig_pattern}/**", self._on_sample
+        )
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+    @property
+    def replay_finished(self) -> bool:
+        with self._lock:
+            return any(r.replay_finished for r in self._rigs.values())
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        k = str(sample.key_expr)
+        parts = k.split("/")
+        if len(parts) < 3 or parts[2] == "meta":
+            return
+        rig_id = parts[1]
+        t = topic_of_key(rig_id, k)
+        if t is None:
+            return
+        now = time.monotonic()
+        msg = codec.parse(t.name, sample.payload.to_bytes())
+        label = t.name if not t.per_service else f"{t.name}/{parts[-1]}"
+        with self._lock:
+            rig = self._rigs.setdefault(rig_id, _Rig())
+            arrivals = rig.arrivals.setdefault(label, deque())
+            arrivals.append(now)
+            while arrivals and arrivals[0] < now - self._window_s:
+                arrivals.popleft()
+            if isinstance(msg, codec.Reject):
+                rig.invalid += 1
+                return
+            self._take(rig, t.name, dict(msg.fields), now)
+
+    def _take(self, rig: _Rig, topic: str, f: dict[str, Any], now: float) -> None:
+        if topic == DOWNHOLE.name and f.get("rpm") is not None:
+            rig.measured_bit_rpm = float(f["rpm"])
+        elif topic == SURFACE.name:
+            sp = f.get("setpoint_rpm")
+            rig.srpm = float(sp if sp is not None else f["rpm"])
+        elif topic == BIT_STATE.name:
+            rig.bit_state = f
+            t_s = f["t_ns"] / 1e9
+            rig.bit_rpm.append((t_s, float(f["bit_rpm"])))
+            while rig.bit_rpm and rig.bit_rpm[0][0] < t_s - SS_WINDOW_S:
+                rig.bit_rpm.popleft()
+        elif topic == ALERT.name:
+            rig.last_alert = f
+            if f["state"] == "cleared":
+                rig.active.pop(f["id"], None)
+            else:
+                rig.active[f["id"]] = f
+        elif topic == HEALTH.name:
+            name = f["service"]
+            h = rig.health.get(name)
+            rig.health[name] = _Health(h.first if h else f, f, now)
+            if name == REPLAY_SERVICE and f["status"] == "finished":
+                rig.replay_finished = True
+
+    def snapshot(self, alive: set[tuple[str, str]] | None = None) -> list[RigStatus]:
+        """Status of every rig seen (and of every rig with a live service in ``alive``)."""
+        now = time.monotonic()
+        alive = alive or set()
+        span = max(1e-3, min(self._window_s, now - self._started))
+        with self._lock:
+            names = sorted(set(self._rigs) | {r for r, _ in alive})
+            return [self._rig_status(r, self._rigs.get(r, _Rig()), alive, now, span) for r in names]
+
+    def _rig_status(
+        self, rig_id: str, rig: _Rig, alive: set[tuple[str, str]], now: float, span: float
+    ) -> RigStatus:
+        services = sorted({s for r, s in alive if r == rig_id} | set(rig.health))
+        rows = []
+        for name in services:
+            h = rig.health.get(name)
+            if h is None:
+                rows.append(ServiceStatus(rig_id, name, alive=True))
+                continue
+            c = dict(h.last.get("counters", {}))
+            rows.append(
+                ServiceStatus(
+                    rig_id,
+                    name,
+                    alive=(rig_id, name) in alive,
+                    status=h.last["status"],
+                    message=h.last.get("message", ""),
+                    uptime_s=h.last.get("uptime_s"),
+                    lag_s=h.last.get("lag_s"),
+                    health_age_s=now - h.received_s,
+                    rates_hz=counter_rates(h.first, h.last),
+                    drops={k: v for k, v in c.items() if k.startswith(DROP_PREFIXES) and v},
+                    rejects={k: v for k, v in c.items() if k.startswith(REJECT_PREFIX) and v},
+                    counters=c,
+                )
+            )
+        rates = {
+            label: sum(1 for t in arr if t >= now - span) / span
+            for label, arr in sorted(rig.arrivals.items())
+        }
+        bs = rig.bit_state
+        filt = None
+        if bs is not None:
+            filt = FilterStatus(
+                mode=bs["mode"],
+                bit_rpm=bs["bit_rpm"],
+                bit_rpm_std=bs["bit_rpm_std"],
+                nis_mean=bs["innovation"].get("nis_mean"),
+                stale=bool(bs.get("stale", False)),
+            )
+        ss_alert = [
+            a["metrics"]["ss_pct"]
+            for a in rig.active.values()
+            if a["kind"] == "stick_slip" and "ss_pct" in a.get("metrics", {})
+        ]
+        return RigStatus(
+            rig_id=rig_id,
+            services=tuple(rows),
+            topic_rates_hz=rates,
+            measured_bit_rpm=rig.measured_bit_rpm,
+            filter=filt,
+            ss_pct=_ss_pct(rig.bit_rpm, rig.srpm),
+            ss_alert_pct=max(ss_alert) if ss_alert else None,
+            active_alerts=tuple(rig.active.values()),
+            last_alert=rig.last_alert,
+            replay_finished=rig.replay_finished,
+            invalid=rig.invalid,
+        )
+
+
+def observe(
+    connect: list[str] | None, config_file: str | None, rig_id: str, wait_s: float
+) -> list[RigStatus]:
+    """Join the router, watch for ``wait_s`` and report every rig (a TransportError when no
+    router answers)."""
+    if not wait_s >= 0:
+        raise ReplayError(f"--wait must be >= 0 s, got {wait_s!r}")
+    settings = service_settings(connect, config_file)
+    try:
+        session = open_session(settings)
+    except TransportError as err:
+        raise TransportError(
+            f"no Zenoh router answers ({settings.describe()}): start one (twin router, "
+            f"twin up) or give --connect ENDPOINT ({err})"
+        ) from err
+    try:
+        observer = Observer(session, rig_id, rate_window_s=max(wait_s, 1e-3))
+        try:
+            time.sleep(wait_s)
+            alive = alive_services(session, rig_id)
+            return observer.snapshot(alive)
+        finally:
+            observer.close()
+    finally:
+        session.close()
+
+
+# ------------------------------------------------------------------ presentation
+
+
+def to_json(rigs: list[RigStatus]) -> str:
+    return json.dumps([asdict(r) for r in rigs], indent=1, sort_keys=True)
+
+
+def _num(v: float | None, fmt: str = ".1f", unit: str = "") -> str:
+    return "-" if v is None else f"{v:{fmt}}{unit}"
+
+
+def _counts(d: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(d.items())) or "0"
+
+
+def rate_text(rates: dict[str, float], sep: str = ", ") -> str:
+    """``name N/s`` of the non-zero rates (one decimal below 10/s)."""
+    return (
+        sep.join(
+            f"{k} {v:.0f}/s" if v >= 10 else f"{k} {v:.1f}/s" for k, v in rates.items() if v > 0
+        )
+        or "idle"
+    )
+
+
+def alert_text(a: dict[str, Any]) -> str:
+    ss = a.get("metrics", {}).get("ss_pct")
+    extra = f" SS {ss:.0f} %" if ss is not None else ""
+    return f"{a['kind']} {a['state']} ({a['severity']}{extra}): {a['message']}"
+
+
+def filter_text(r: RigStatus) -> str:
+    f = r.filter
+    if f is None:
+        return "no bit_state seen"
+    stale = ", STALE" if f.stale else ""
+    return f"{f.mode}{stale}, NIS mean {_num(f.nis_mean, '.2f')}"
+
+
+def table(rigs: list[RigStatus]) -> str:
+    """The human-readable report of ``twin status``."""
+    if not rigs:
+        return "no live service and no traffic on drill/** during the wait"
+    lines = []
+    for r in rigs:
+        lines.append(f"rig {r.rig_id}")
+        head = f"  {'service':<10} {'alive':<5} {'status':<9} {'lag s':>6}  rates; drops; rejects"
+        lines.append(head)
+        for s in r.services:
+            lines.append(
+                f"  {s.service:<10} {'yes' if s.alive else 'no':<5} {s.status or '-':<9} "
+                f"{_num(s.lag_s, '.2f'):>6}  {rate_text(s.rates_hz)}; drops {_counts(s.drops)}; "
+                f"rejects {_counts(s.rejects)}"
+                + (f"\n  {'':<10} note: {s.message}" if s.message else "")
+            )
+        lines.append(f"  topics: {rate_text(r.topic_rates_hz)}")
+        lines.append(
+            f"  filter: {filter_text(r)}; bit speed measured "
+            f"{_num(r.measured_bit_rpm, unit=' rpm')}, estimated "
+            f"{_num(r.filter.bit_rpm if r.filter else None, unit=' rpm')}"
+        )
+        lines.append("  last alert: " + (alert_text(r.last_alert) if r.last_alert else "none seen"))
+    return "\n".join(lines)
