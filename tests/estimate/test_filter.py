@@ -154,8 +154,10 @@ def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path) -
     s, run = _score(path, use_downhole=False)
     assert s["stick_slip_resolved"] is False
     assert not run.estimates[-1].resolved
-    # the real-time filter stays consistent (seeds 1-3: 0.94, 0.96, 0.96 over ~110 samples)
-    assert 0.85 <= s["realtime"]["all"]["coverage_2sigma"] <= 0.99
+    # both stay consistent (seeds 1-3: real time 0.94, 0.96, 0.96, smoothed 0.95, 0.98,
+    # 0.97 over ~110 samples): neither claims to know where in its cycle the bit is
+    for block in (s["realtime"]["all"], s["smoothed"]["all"]):
+        assert 0.85 <= block["coverage_2sigma"] <= 0.99
 
 
 def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:

@@ -148,6 +148,9 @@ class StepRecord:
     tob_grad: np.ndarray
     mode: str
     surface_t_ns: tuple[int, ...]
+    # bit-speed variance the smoothed estimate adds: the spread between samples when the
+    # surface rate cannot resolve stick-slip (as the real-time estimate, ``_estimate``)
+    bit_var_unresolved: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -428,6 +431,7 @@ class Filter:
             tob_grad=state.tob_grad,  # type: ignore[arg-type]
             mode=self._mode(state, self._grid_t(state.k)),
             surface_t_ns=state.surface_at_k,
+            bit_var_unresolved=0.0 if self.resolves(state) else state.bit_spread,
         )
 
     def _predict_to(

@@ -106,7 +106,8 @@ class FixedLagSmoother:
                     tob = r.tob_nm + float(r.tob_grad @ (x_s - rec_prev.x_post))
                     tob_var = float(r.tob_grad @ p_s @ r.tob_grad)
                 w = float(pas.xs[j][self.ib]) / RAD_S_PER_RPM
-                w_std = math.sqrt(max(float(pas.ps[j][self.ib, self.ib]), 0.0)) / RAD_S_PER_RPM
+                w_var = max(float(pas.ps[j][self.ib, self.ib]), 0.0) + r.bit_var_unresolved
+                w_std = math.sqrt(w_var) / RAD_S_PER_RPM
                 for t_ns in r.surface_t_ns:
                     out.append(
                         SmoothedEstimate(t_ns, w, w_std, tob, math.sqrt(max(tob_var, 0.0)), r.mode)
