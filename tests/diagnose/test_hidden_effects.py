@@ -15,7 +15,7 @@ from twin.diagnose.windows import Windows
 from twin.physics.model import load_model
 
 BASE = {"field": "field-model1", "aberdeen-lab": "aberdeen-lab-model"}
-# Generating parameters; formation_change at 2/3 of the 30 s run.
+# Generating parameters; formation_change at 20 s of the 30 s run.
 HIDDEN = {
     "stribeck": {"delta_mu": 0.2, "omega_s": 1.0},
     "hysteresis": {"beta1": 0.2, "beta2": 1.0},
@@ -31,20 +31,17 @@ CASES = [
     for scenario, seed in (("field", 1), ("aberdeen-lab", 2))
     for effect in HIDDEN
 ]
-# A known limit: on the field well (stick-slip period about 10 s) a formation change 10 s
-# before the end of a 30 s log alters one cycle, and with this noise realization effects
-# that reshape every cycle win back as much error.
-FIELD_CHANGE_LATE = pytest.mark.xfail(
-    reason="formation change in the last stick-slip cycle of a short field log", strict=False
-)
+# A formation change is told from effects that reshape every cycle by the cycles after it:
+# on the field well (stick-slip period about 9 s) the log runs 20 s past the change (two
+# cycles); with one cycle after it, effects such as hysteresis win back as much error.
+DURATION_S = {("field", "formation_change"): 40.0}  # others: the fixture's default
 MORE_SEEDS = [
     pytest.param(
         scenario,
         effect,
         seed,
         id=f"{scenario}-{effect}-{seed}",
-        marks=[pytest.mark.slow]
-        + ([FIELD_CHANGE_LATE] if (scenario, effect) == ("field", "formation_change") else []),
+        marks=pytest.mark.slow,
     )
     for scenario, seed in (("field", 3), ("aberdeen-lab", 4))
     for effect in HIDDEN
@@ -62,7 +59,8 @@ def diagnose(path, scenario: str, without: str | None) -> SuggestReport:
 
 @pytest.mark.parametrize(("scenario", "effect", "seed"), CASES + MORE_SEEDS)
 def test_hidden_effect_is_found(generated, scenario: str, effect: str, seed: int) -> None:
-    report = diagnose(generated(scenario, effect, HIDDEN[effect], seed), scenario, effect)
+    path = generated(scenario, effect, HIDDEN[effect], seed, DURATION_S.get((scenario, effect)))
+    report = diagnose(path, scenario, effect)
     names = [s.effect for s in report.suggestions]
     assert names and names[0] == effect, (
         f"{effect} should be first; suggestions {names}, tried "
