@@ -323,6 +323,7 @@ class Up:
         self.rig = ""
         self.model = ""
         self._t0 = time.monotonic()
+        self._settle_timeout_s = SETTLE_TIMEOUT_S
 
     def run(self) -> UpResult:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -366,6 +367,14 @@ class Up:
         common = ["--rig-id", s.rig_id, "--connect", ep]
         self._start("router", ["router", "--listen", ep], r"listening on")
         self.say(f"router: {ep}")
+        # At full speed the replay outruns the twin: its queue then holds the whole log
+        # (a few MB) instead of dropping the oldest, and the wait for it to drain grows.
+        counts = log.counts()
+        inputs = counts.get("surface", 0) + counts.get("downhole", 0)
+        queue = ["--queue-size", str(max(2000, inputs))] if s.rate == "max" else []
+        times = [m.log_time_ns for m in log.messages]
+        span_s = (max(times) - min(times)) / 1e9
+        self._settle_timeout_s = SETTLE_TIMEOUT_S + (span_s / 10 if s.rate == "max" else 0.0)
         # The three start together (each one imports the numerical stack), then each is
         # awaited: the replay starts once all of them listen.
         starting = {
@@ -373,7 +382,7 @@ class Up:
                 ["record", *common, "--out", str(self.rec_dir), "--rotate-s", "1e9"],
                 r"^recording drill/",
             ),
-            "twin": (["run", *common, "--rig", rig, "--model", model], r": ready$"),
+            "twin": (["run", *common, "--rig", rig, "--model", model, *queue], r": ready$"),
             "alerts": (["alerts", *common, "--rig", rig], r"alerts service ready"),
         }
         for name, (args, _) in starting.items():
@@ -451,7 +460,7 @@ class Up:
     def _settle(self, observer: Observer) -> None:
         """Wait (bounded) until the twin and the alert node have taken their queues: the
         count of inputs they took from the replay stays put over two health reports."""
-        deadline = time.monotonic() + SETTLE_TIMEOUT_S
+        deadline = time.monotonic() + self._settle_timeout_s
         marks: dict[str, tuple[int, float]] = {}  # service -> (count, when it last changed)
         while time.monotonic() < deadline and not self.stop_event.is_set():
             now = time.monotonic()
