@@ -6,8 +6,13 @@ when full), one worker thread decodes (``replay.codec.Decoder``, rejects counted
 node and publishes every alert on ``drill/R/alerts``. A liveliness token
 ``drill/R/alive/alerts`` lives while the service runs, and ``drill/R/health/alerts``
 reports the counters every ``health_every_s``. No input stops the service: a message the
-decoder refuses is counted, an error in a step is counted and reported, and the service
-goes on.
+decoder refuses is counted by reason (``rejected_<reason>_<topic>``), an error in a step
+is counted and reported, and the service goes on. A stale ``bit_state`` (the twin saying it
+has no input, ``stale: true``) is counted (``stale_bit_state``) and not stepped: it carries
+no new information about the bit. Sequence numbers of the inputs (attachments) reveal
+samples lost on the way (``missed_<topic>``, ``twin.services.scaffold.SequenceTracker``), a
+router restart for instance, after which the Zenoh client reconnects by itself. Under
+systemd the worker loop sends the watchdog keep-alive.
 """
 
 from __future__ import annotations
@@ -24,11 +29,12 @@ from collections.abc import Callable, Sequence
 import zenoh
 
 from replay import codec
-from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, key, meta_key
+from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, decode_seq, key, meta_key
 from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
 from twin.alerts.node import NodeConfig, NodeState, step
 from twin.errors import TwinError
 from twin.rig import parse_rig
+from twin.services.scaffold import SequenceTracker, SystemdNotifier
 from twin.services.twin_service import liveliness_key
 
 SERVICE = "alerts"
@@ -45,23 +51,35 @@ class AlertService:
         config: NodeConfig,
         say: Callable[[str], None] = print,
         queue_size: int = QUEUE_SIZE,
+        notifier: SystemdNotifier | None = None,
     ) -> None:
         self._session = session
         self._rig = rig_id
         self._state = NodeState(config=config)
         self._say = say
-        self._queue: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=queue_size)
+        self._queue: collections.deque[tuple[str, bytes, float]] = collections.deque(
+            maxlen=queue_size
+        )
         self._ready = threading.Condition()
         self._counters: Counter[str] = Counter()
         self._decoder = codec.Decoder()
         self._started = time.monotonic()
+        self._notifier = notifier or SystemdNotifier.from_env()
+        self._seq = SequenceTracker()
+        self._lag_s = 0.0
+
+    @property
+    def state(self) -> NodeState:
+        return self._state
 
     def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
         def on_sample(sample: zenoh.Sample) -> None:
+            att = sample.attachment
+            self._seq.see(topic, decode_seq(None if att is None else att.to_bytes()))
             with self._ready:
                 if len(self._queue) == self._queue.maxlen:
                     self._counters["dropped"] += 1
-                self._queue.append((topic, sample.payload.to_bytes()))
+                self._queue.append((topic, sample.payload.to_bytes(), time.monotonic()))
                 self._ready.notify()
 
         return on_sample
@@ -80,17 +98,21 @@ class AlertService:
         )
         token = s.liveliness().declare_token(liveliness_key(self._rig, SERVICE))
         self._say(f"alerts service ready: drill/{self._rig}/alerts")
+        self._notifier.ready(f"alerts for rig {self._rig}")
         next_health = time.monotonic()
         try:
             while not stop.is_set():
-                for topic, payload in self._take():
-                    self._handle(topic, payload, pub)
+                self._notifier.watchdog()
+                for topic, payload, received in self._take():
+                    self._lag_s = time.monotonic() - received
+                    self.handle(topic, payload, pub)
                 if time.monotonic() >= next_health:
-                    health.put(codec.encode(HEALTH.name, self._health("ok")))
+                    health.put(codec.encode(HEALTH.name, self.health("ok")))
                     next_health = time.monotonic() + HEALTH_EVERY_S
-            for topic, payload in self._take(wait_s=0.0):
-                self._handle(topic, payload, pub)
-            health.put(codec.encode(HEALTH.name, self._health("finished")))
+            self._notifier.stopping()
+            for topic, payload, _ in self._take(wait_s=0.0):
+                self.handle(topic, payload, pub)
+            health.put(codec.encode(HEALTH.name, self.health("finished")))
         finally:
             token.undeclare()
             for sub in subs:
@@ -99,7 +121,7 @@ class AlertService:
             health.undeclare()
         return dict(self._counters)
 
-    def _take(self, wait_s: float = 0.1) -> list[tuple[str, bytes]]:
+    def _take(self, wait_s: float = 0.1) -> list[tuple[str, bytes, float]]:
         with self._ready:
             if not self._queue and wait_s > 0:
                 self._ready.wait(wait_s)
@@ -107,11 +129,16 @@ class AlertService:
             self._queue.clear()
         return items
 
-    def _handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
+    def handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
+        """One input sample, in the worker: decode, step the node, publish its alerts."""
         self._counters["received"] += 1
+        if topic == BIT_STATE.name and _is_stale(payload):
+            self._counters[f"stale_{topic}"] += 1
+            return
         msg = self._decoder.decode(topic, payload)
         if isinstance(msg, codec.Reject):
             self._counters[f"rejected_{msg.reason}"] += 1
+            self._counters[f"rejected_{msg.reason}_{topic}"] += 1
             return
         try:
             self._state, alerts = step(self._state, msg)
@@ -124,16 +151,29 @@ class AlertService:
             self._counters[f"published_{ALERT.name}"] += 1
             self._say(f"{alert['state']} {alert['kind']}: {alert['message']}")
 
-    def _health(self, status: str) -> dict[str, object]:
+    def health(self, status: str) -> dict[str, object]:
+        """The health message now (``ok`` turns ``degraded`` after an error)."""
         if status == "ok" and self._counters["errors"]:
             status = "degraded"
+        counters = {**self._counters, **self._seq.counts()}
+        counters["notify_errors"] = self._notifier.errors
         return {
             "t_ns": time.time_ns(),
             "service": SERVICE,
             "status": status,
-            "counters": dict(self._counters),
+            "counters": counters,
             "uptime_s": time.monotonic() - self._started,
+            "lag_s": max(self._lag_s, 0.0),
         }
+
+
+def _is_stale(payload: bytes) -> bool:
+    """A valid bit_state that says it is stale (validated without the stream's time checks,
+    so its advanced time stamp does not make the next fresh estimate look backwards)."""
+    if b'"stale"' not in payload:  # the common case, without parsing twice
+        return False
+    msg = codec.parse(BIT_STATE.name, payload)
+    return isinstance(msg, codec.Message) and msg.get("stale") is True
 
 
 def rig_radius(session: zenoh.Session, rig_id: str, timeout_s: float = 1.0) -> float | None:

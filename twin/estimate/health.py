@@ -1,4 +1,16 @@
-"""Messages of the estimator: ``bit_state`` (and its smoothed twin) and ``health``."""
+"""Messages of the estimator: ``bit_state`` (and its smoothed twin) and ``health``.
+
+A stale ``bit_state`` (``stale: true``) is what the twin publishes while no surface input
+arrives: the last estimate, with ``stale_s`` the time since it, its time stamp advanced by
+that age, ``innovation`` empty (no update) and ``mode`` surface-only (no downhole data used
+either). Its spread grows with the age towards what the bit did recently:
+
+    var(age) = std0**2 + spread**2 * min(1, age / horizon)
+
+``std0`` the last estimate's std, ``spread`` the standard deviation of the recent
+estimates, ``horizon`` one torsional travel time (after which the bit may be anywhere in
+its recent range: the string no longer remembers the last measured top speed).
+"""
 
 from __future__ import annotations
 
@@ -36,6 +48,29 @@ def bit_state_fields(e: BitEstimate, model: str) -> dict[str, Any]:
         "stick_slip_resolved": e.resolved,
         "model": model,
     }
+
+
+def stale_bit_state_fields(
+    e: BitEstimate,
+    model: str,
+    age_s: float,
+    spread_rpm: float,
+    spread_nm: float,
+    horizon_s: float,
+) -> dict[str, Any]:
+    """The last estimate ``age_s`` later, flagged stale, its std grown (module doc)."""
+    grow = min(1.0, max(age_s, 0.0) / horizon_s) if horizon_s > 0 else 1.0
+    fields = bit_state_fields(e, model)
+    fields.update(
+        t_ns=e.t_ns + int(max(age_s, 0.0) * 1e9),
+        bit_rpm_std=math.sqrt(e.bit_rpm_std**2 + spread_rpm**2 * grow),
+        tob_nm_std=math.sqrt(e.tob_nm_std**2 + spread_nm**2 * grow),
+        mode="surface-only",
+        innovation={"nis": 0.0, "dof": 0},
+        stale=True,
+        stale_s=max(age_s, 0.0),
+    )
+    return fields
 
 
 def smoothed_fields(s: SmoothedEstimate, model: str) -> dict[str, Any]:
@@ -76,6 +111,7 @@ def health_fields(
     finished: bool = False,
     uptime_s: float | None = None,
     lag_s: float | None = None,
+    input_age_s: float | None = None,
     extra: str = "",
 ) -> dict[str, Any]:
     """A health message: status from re-initializations and resolution, all counters."""
@@ -97,4 +133,6 @@ def health_fields(
         fields["uptime_s"] = max(uptime_s, 0.0)
     if lag_s is not None:
         fields["lag_s"] = max(lag_s, 0.0)
+    if input_age_s is not None:
+        fields["input_age_s"] = max(input_age_s, 0.0)
     return fields

@@ -9,11 +9,28 @@ every second. The model YAML is reloaded on request (SIGHUP) or when the file ch
 the filter keeps its state across a reload when the state layout stays the same.
 Sensor settings (noise, downhole clock) come from the ``scenario`` record a replay serves
 on ``drill/R/meta/scenario`` when there is one.
+
+Faults. Zenoh clients reconnect to a restarted router by themselves and redeclare their
+subscribers, publishers and token; what was sent meanwhile is lost, and the replay's
+sequence numbers (attachments) reveal it: ``missed_<topic>``/``gaps_<topic>`` in health
+(``twin.services.scaffold.SequenceTracker``). When no surface sample has arrived for
+``max(STALE_AFTER_S, STALE_AFTER_PERIODS`` surface intervals) and none waits in the queue,
+the estimate is stale: every ``STALE_EVERY_S`` the worker publishes the last estimate
+flagged ``stale: true`` with its std growing (``twin.estimate.health.stale_bit_state_fields``)
+and health turns degraded and says so; the first fresh sample ends it. Without downhole
+samples the filter runs surface-only and goes back to fused when they return
+(``FilterConfig.fused_timeout_s``). Every ``bit_state`` carries its own sequence number,
+so a consumer counts what it missed; its publisher drops (``CongestionControl.DROP``)
+rather than wait for a slow subscriber. A message the decoder refuses is counted by
+reason (``rejected_<reason>_<topic>``); an error while stepping is counted (``errors``)
+and the service goes on. Under systemd the worker loop sends the watchdog keep-alive
+(``twin.services.scaffold.SystemdNotifier``).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 from collections import Counter, deque
@@ -33,6 +50,8 @@ from replay.topics import (
     KEY_ROOT,
     SURFACE,
     check_rig_id,
+    decode_seq,
+    encode_seq,
     key,
     meta_key,
 )
@@ -40,15 +59,25 @@ from replay.zenoh_io import json_encoding
 from twin.errors import TwinError
 from twin.estimate.estimator import Estimator, Step
 from twin.estimate.filter import FilterConfig
-from twin.estimate.health import bit_state_fields, health_fields, smoothed_fields
+from twin.estimate.health import (
+    bit_state_fields,
+    health_fields,
+    smoothed_fields,
+    stale_bit_state_fields,
+)
 from twin.estimate.offline import sensor_settings
 from twin.physics.model import load_model
 from twin.rig import LumpedChain
+from twin.services.scaffold import SequenceTracker, SystemdNotifier
 
 SERVICE = "twin"
 HEALTH_PERIOD_S = 1.0
 WATCH_PERIOD_S = 0.5
 LATENCY_WINDOW = 2000
+STALE_AFTER_S = 1.0  # never stale sooner: a loaded host may pause a stream this long
+STALE_AFTER_PERIODS = 10  # surface sample intervals without input
+STALE_EVERY_S = 0.5
+SPREAD_WINDOW = 500  # recent estimates whose spread a stale estimate grows towards
 
 
 def liveliness_key(rig_id: str, service: str = SERVICE) -> str:
@@ -69,6 +98,7 @@ class TwinService:
         queue_size: int = 2000,
         say: Callable[[str], None] = print,
         sensors_from_replay: bool = True,
+        notifier: SystemdNotifier | None = None,
     ) -> None:
         self.session = session
         self.rig_id = check_rig_id(rig_id)
@@ -77,7 +107,7 @@ class TwinService:
         self.say = say
         self.estimator = Estimator(chain, load_model(self.model_path), config)
         self._mtime = self._model_mtime()
-        self._queue: deque[codec.Message] = deque(maxlen=queue_size)
+        self._queue: deque[tuple[codec.Message, float]] = deque(maxlen=queue_size)
         self._cond = threading.Condition()
         self._lock = threading.Lock()
         self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
@@ -92,31 +122,47 @@ class TwinService:
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._token: zenoh.LivelinessToken | None = None
         self._note = ""
+        self.notifier = notifier or SystemdNotifier.from_env()
+        self._seq = SequenceTracker()
+        self._out_seq: Counter[str] = Counter()
+        self._last_surface = time.monotonic()  # receipt of the last accepted surface sample
+        self._stale_since: float | None = None
+        self._next_stale = 0.0
+        self._lag_s = 0.0
+        self._recent: deque[tuple[float, float]] = deque(maxlen=SPREAD_WINDOW)
 
     # ------------------------------------------------------------ lifecycle
 
-    def start(self) -> None:
+    def start(self, worker: bool = True) -> None:
+        """Declare publishers, subscribers and the token; ``worker=False`` leaves the
+        processing to ``process_pending`` calls (tests driving the service step by step)."""
         for t in (BIT_STATE, BIT_STATE_SMOOTHED):
             self._pubs[t.name] = self.session.declare_publisher(
-                key(self.rig_id, t.name), encoding=json_encoding(t.schema_name)
+                key(self.rig_id, t.name),
+                encoding=json_encoding(t.schema_name),
+                congestion_control=zenoh.CongestionControl.DROP,
             )
         self._pubs[HEALTH.name] = self.session.declare_publisher(
             key(self.rig_id, HEALTH.name, service=SERVICE), encoding=json_encoding(HEALTH.name)
         )
-        self._worker.start()
+        if worker:
+            self._worker.start()
         for topic in (SURFACE.name, DOWNHOLE.name):
             self._subs.append(
                 self.session.declare_subscriber(key(self.rig_id, topic), self._callback(topic))
             )
         self._token = self.session.liveliness().declare_token(liveliness_key(self.rig_id))
+        self.notifier.ready(f"twin for rig {self.rig_id}")
 
     def stop(self) -> None:
+        self.notifier.stopping()
         for s in self._subs:
             s.undeclare()
         self._stop.set()
         with self._cond:
             self._cond.notify_all()
-        self._worker.join(timeout=10)
+        if self._worker.is_alive():
+            self._worker.join(timeout=10)
         self._publish_health(final=True)
         if self._token is not None:
             self._token.undeclare()
@@ -126,20 +172,39 @@ class TwinService:
     # ------------------------------------------------------------ receive side
 
     def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
-        decoder = self._decoders[topic]
-
         def on_sample(sample: zenoh.Sample) -> None:
-            with self._lock:
-                msg = decoder.decode(topic, sample.payload.to_bytes())
-            if isinstance(msg, codec.Reject):
-                return
-            with self._cond:
-                if len(self._queue) == self._queue.maxlen:
-                    self.counters["dropped_queue_full"] += 1
-                self._queue.append(msg)
-                self._cond.notify()
+            att = sample.attachment
+            self.receive(topic, sample.payload.to_bytes(), None if att is None else att.to_bytes())
 
         return on_sample
+
+    def receive(self, topic: str, payload: bytes, attachment: bytes | None = None) -> None:
+        """One input sample: count its sequence number, decode and validate, enqueue."""
+        self._seq.see(topic, decode_seq(attachment))
+        with self._lock:
+            msg = self._decoders[topic].decode(topic, payload)
+        if isinstance(msg, codec.Reject):
+            return
+        now = time.monotonic()
+        with self._cond:
+            if topic == SURFACE.name:
+                self._last_surface = now
+            if len(self._queue) == self._queue.maxlen:
+                self.counters["dropped_queue_full"] += 1
+            self._queue.append((msg, now))
+            self._cond.notify()
+
+    def process_pending(self) -> int:
+        """Process what is queued, in the calling thread; how many messages."""
+        n = 0
+        while True:
+            with self._cond:
+                if not self._queue:
+                    return n
+                msg, received = self._queue.popleft()
+            self._lag_s = time.monotonic() - received
+            self._process(msg)
+            n += 1
 
     # ------------------------------------------------------------ worker
 
@@ -150,13 +215,16 @@ class TwinService:
             with self._cond:
                 if not self._queue:
                     self._cond.wait(timeout=0.1)
-                msg = self._queue.popleft() if self._queue else None
+                item = self._queue.popleft() if self._queue else None
             now = time.monotonic()
+            self.notifier.watchdog()
             if now >= next_watch:
                 next_watch = now + WATCH_PERIOD_S
                 self._maybe_reload()
-            if msg is not None:
-                self._process(msg)
+            if item is not None:
+                self._lag_s = now - item[1]
+                self._process(item[0])
+            self._maybe_stale(time.monotonic())
             if time.monotonic() >= next_health:
                 next_health = time.monotonic() + HEALTH_PERIOD_S
                 self._publish_health()
@@ -165,29 +233,74 @@ class TwinService:
         if self._sensors_pending:
             self._sensors_pending = False
             self._sensors_from_replay()
+        if msg.topic == SURFACE.name and self._stale_since is not None:
+            stale_s = time.monotonic() - self._stale_since
+            self.say(f"twin run: surface input back after {stale_s:.1f} s stale")
+            self._stale_since = None
+            self._note = ""
         t0 = time.perf_counter()
         try:
             step = self.estimator.push(msg)
-        except TwinError as err:
+            self._publish(step)
+        except Exception as err:
+            # the service outlives any input: count it, say why, keep the last good state
             self.counters["errors"] += 1
-            self._note = str(err)
+            self._note = f"error on a {msg.topic} message at t_ns {msg.t_ns}: {err}"
             return
-        self._publish(step)
         self._latency_s.append(time.perf_counter() - t0)
         self.counters["processed"] += 1
+
+    def _put(self, topic: str, fields: dict[str, object]) -> None:
+        """Publish an estimate with its sequence number; a non-finite one is counted, not sent."""
+        if not all(math.isfinite(v) for v in fields.values() if isinstance(v, float)):
+            self.counters[f"non_finite_{topic}"] += 1
+            return
+        self._pubs[topic].put(codec.dumps(fields), attachment=encode_seq(self._out_seq[topic]))
+        self._out_seq[topic] += 1
+        self.counters[f"published_{topic}"] += 1
 
     def _publish(self, step: Step) -> None:
         name = self.estimator.model.name
         for e in step.estimates:
-            self._pubs[BIT_STATE.name].put(codec.dumps(bit_state_fields(e, name)))
-            self.counters[f"published_{BIT_STATE.name}"] += 1
+            self._put(BIT_STATE.name, bit_state_fields(e, name))
+            self._recent.append((e.bit_rpm, e.tob_nm))
         for s in step.smoothed:
-            self._pubs[BIT_STATE_SMOOTHED.name].put(codec.dumps(smoothed_fields(s, name)))
-            self.counters[f"published_{BIT_STATE_SMOOTHED.name}"] += 1
+            self._put(BIT_STATE_SMOOTHED.name, smoothed_fields(s, name))
         for ev in step.events:
             if ev.startswith("reinit"):
                 self._note = ev
                 self.say(f"twin run: {ev}")
+
+    def _maybe_stale(self, now: float) -> None:
+        """Publish the last estimate flagged stale while no surface input arrives."""
+        last = self.estimator.last
+        if last is None:
+            return
+        with self._cond:
+            if self._queue:  # still working through what arrived: late, not stale
+                return
+            age = now - self._last_surface
+        interval = self.estimator.state.surface_interval_s or 0.0
+        if age < max(STALE_AFTER_S, STALE_AFTER_PERIODS * interval) or now < self._next_stale:
+            return
+        if self._stale_since is None:
+            self._stale_since = now - age
+            self.counters["stale_episodes"] += 1
+            self._note = "no surface input: the estimate is stale"
+            self.say(f"twin run: no surface input for {age:.1f} s: publishing stale estimates")
+        self._next_stale = now + STALE_EVERY_S
+        recent = np.array(self._recent) if self._recent else np.zeros((1, 2))
+        travel = self.estimator.filter.travel_s
+        fields = stale_bit_state_fields(
+            last,
+            self.estimator.model.name,
+            age,
+            float(np.std(recent[:, 0])),
+            float(np.std(recent[:, 1])),
+            travel if math.isfinite(travel) else 1.0,
+        )
+        self._put(BIT_STATE.name, fields)
+        self.counters[f"stale_{BIT_STATE.name}"] += 1
 
     def _sensors_from_replay(self) -> None:
         try:
@@ -248,6 +361,15 @@ class TwinService:
         return float(np.percentile(lat, q)) if lat else 0.0
 
     def _publish_health(self, final: bool = False) -> None:
+        fields = self.health()
+        if final:
+            fields["status"] = "finished"
+        pub = self._pubs.get(HEALTH.name)
+        if pub is not None:
+            pub.put(codec.encode(HEALTH.name, fields))
+
+    def health(self) -> dict[str, object]:
+        """The health message now: status, counters, lag and input age."""
         with self._lock:
             decoder_counts = {}
             for d in self._decoders.values():
@@ -255,9 +377,11 @@ class TwinService:
         est = self.estimator
         counters = Counter(self.counters)
         counters.update(est.counters)
+        counters.update(self._seq.counts())
+        counters["notify_errors"] = self.notifier.errors
         counters["queue_len"] = len(self._queue)
         counters["processing_p99_us"] = int(self.latency_percentile_s(99) * 1e6)
-        fields = health_fields(
+        return health_fields(
             SERVICE,
             None,
             counters,
@@ -266,10 +390,7 @@ class TwinService:
             est.filter.travel_s,
             est.state.surface_interval_s,
             uptime_s=time.monotonic() - self._started,
+            lag_s=self._lag_s,
+            input_age_s=time.monotonic() - self._last_surface,
             extra=self._note,
         )
-        if final:
-            fields["status"] = "finished"
-        pub = self._pubs.get(HEALTH.name)
-        if pub is not None:
-            pub.put(codec.encode(HEALTH.name, fields))

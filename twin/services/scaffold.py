@@ -1,0 +1,107 @@
+"""What every long-lived service shares: systemd notification and sequence-gap accounting.
+
+systemd (``sd_notify(3)``): when ``NOTIFY_SOCKET`` is set, a service sends ``READY=1``
+once it serves, ``WATCHDOG=1`` from its worker loop (so a stuck worker misses the
+``WatchdogSec`` deadline and systemd restarts it) and ``STOPPING=1`` when it shuts down.
+The protocol is one datagram ``NAME=VALUE`` per line on a unix datagram socket; a name
+starting with ``@`` is in the abstract namespace. Without ``NOTIFY_SOCKET`` nothing is sent.
+
+Sequence numbers (``replay.topics.decode_seq``, per key, first sample 0) reveal samples
+lost on the way: a jump forward of ``n`` counts ``n - 1`` as ``missed_<topic>`` and one
+``gaps_<topic>``; a number at or below the last one counts as ``reordered_<topic>``, except
+0, which is a restarted publisher (``seq_restarts_<topic>``); a sample without a number
+counts as ``unsequenced_<topic>``.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from collections import Counter
+from collections.abc import Mapping
+
+
+class SystemdNotifier:
+    """``sd_notify`` over a unix datagram socket; WATCHDOG=1 sent at most every half period."""
+
+    def __init__(self, address: str | None, watchdog_usec: int | None = None) -> None:
+        self.address = address
+        # Half the watchdog period, as sd_watchdog_enabled(3) advises; 1 s without one.
+        self.watchdog_every_s = watchdog_usec / 2e6 if watchdog_usec else 1.0
+        self._last_watchdog = -float("inf")
+        self._lock = threading.Lock()
+        self.errors = 0  # datagrams that could not be sent (counted, never fatal)
+
+    @classmethod
+    def from_env(cls, env: Mapping[str, str] = os.environ) -> SystemdNotifier:
+        usec = env.get("WATCHDOG_USEC", "")
+        pid = env.get("WATCHDOG_PID", "")
+        mine = not pid or pid == str(os.getpid())
+        return cls(
+            env.get("NOTIFY_SOCKET") or None,
+            int(usec) if usec.isdigit() and int(usec) > 0 and mine else None,
+        )
+
+    @property
+    def enabled(self) -> bool:
+        return self.address is not None
+
+    def notify(self, *assignments: str) -> bool:
+        """Send the assignments; False (and counted) when the socket cannot be reached: a
+        lost notification must not stop the service (systemd then acts on its own timers)."""
+        if self.address is None:
+            return False
+        target = "\0" + self.address[1:] if self.address.startswith("@") else self.address
+        try:
+            with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
+                s.sendto("\n".join(assignments).encode(), target)
+        except OSError:
+            with self._lock:
+                self.errors += 1
+            return False
+        return True
+
+    def ready(self, status: str = "") -> None:
+        self.notify("READY=1", *((f"STATUS={status}",) if status else ()))
+
+    def watchdog(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last_watchdog < self.watchdog_every_s:
+                return
+            self._last_watchdog = now
+        self.notify("WATCHDOG=1")
+
+    def stopping(self) -> None:
+        self.notify("STOPPING=1")
+
+
+class SequenceTracker:
+    """Per-topic sequence accounting (see module doc); thread-safe, counters only grow."""
+
+    def __init__(self) -> None:
+        self._last: dict[str, int] = {}
+        self._counts: Counter[str] = Counter()
+        self._lock = threading.Lock()
+
+    def see(self, topic: str, seq: int | None) -> None:
+        with self._lock:
+            if seq is None:
+                self._counts[f"unsequenced_{topic}"] += 1
+                return
+            last = self._last.get(topic)
+            if last is not None and seq > last + 1:
+                self._counts[f"gaps_{topic}"] += 1
+                self._counts[f"missed_{topic}"] += seq - last - 1
+            elif last is not None and seq == 0:
+                self._counts[f"seq_restarts_{topic}"] += 1
+            elif last is not None and seq <= last:
+                self._counts[f"reordered_{topic}"] += 1
+                return
+            self._last[topic] = seq
+
+    def counts(self) -> dict[str, int]:
+        with self._lock:
+            return dict(self._counts)
