@@ -111,3 +111,52 @@ def test_service_publishes_bit_state_for_every_surface_sample_and_reloads(
     finally:
         session.close()
     assert svc.stop() == 0
+
+
+def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
+    field_log: Path,
+) -> None:
+    """Zenoh calls each subscriber back on its own thread: at full replay speed a whole
+    stretch of one stream can arrive before the other. The worker merges the streams by
+    sample time, so the service estimates what the offline run over the log does."""
+    from twin.estimate.filter import FilterConfig
+    from twin.estimate.offline import config_for_log, run_log
+    from twin.physics.model import load_model
+    from twin.rig import load_rig
+    from twin.services.twin_service import TwinService
+
+    log = read_log(field_log)
+    config = config_for_log(log, FilterConfig())
+    offline = run_log(log, load_model(model_path("field-model1")), config)
+    session = open_session(ZenohSettings("peer", listen=("tcp/127.0.0.1:0",)))
+    got: list[float] = []
+    try:
+        session.declare_subscriber(
+            key("merge", "bit_state"),
+            lambda s: got.append(json.loads(s.payload.to_bytes())["bit_rpm"]),
+        )
+        svc = TwinService(
+            session,
+            "merge",
+            load_rig(rig_path("field-5200m")),
+            model_path("field-model1"),
+            config,
+            say=lambda _: None,
+            sensors_from_replay=False,
+            queue_size=100_000,
+        )
+        svc.start(worker=False)
+        for topic in ("downhole", "surface"):  # all of one stream, then all of the other
+            for m in log.of_topic(topic):
+                svc.receive(topic, m.data)
+        svc.process_pending()
+        counters = svc.health()["counters"]
+        svc.stop()
+    finally:
+        session.close()
+    assert counters.get("stale_surface", 0) == 0, counters
+    assert counters["published_bit_state"] == log.counts()["surface"]
+    deadline = time.monotonic() + 5
+    while len(got) < len(offline.estimates) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert got == pytest.approx([e.bit_rpm for e in offline.estimates], abs=1e-9)

@@ -107,7 +107,12 @@ class TwinService:
         self.say = say
         self.estimator = Estimator(chain, load_model(self.model_path), config)
         self._mtime = self._model_mtime()
-        self._queue: deque[tuple[codec.Message, float]] = deque(maxlen=queue_size)
+        # One queue per stream, merged by sample time: Zenoh runs each subscriber's
+        # callbacks on its own thread, so across streams the arrival order is not the
+        # sample order (seconds apart when a replay runs at full speed).
+        self._queues: dict[str, deque[tuple[codec.Message, float]]] = {
+            t: deque(maxlen=queue_size) for t in (SURFACE.name, DOWNHOLE.name)
+        }
         self._cond = threading.Condition()
         self._lock = threading.Lock()
         self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
@@ -189,19 +194,33 @@ class TwinService:
         with self._cond:
             if topic == SURFACE.name:
                 self._last_surface = now
-            if len(self._queue) == self._queue.maxlen:
+            q = self._queues[topic]
+            if len(q) == q.maxlen:
                 self.counters["dropped_queue_full"] += 1
-            self._queue.append((msg, now))
+            q.append((msg, now))
             self._cond.notify()
+
+    def _queued(self) -> int:
+        return sum(len(q) for q in self._queues.values())
+
+    def _pop(self) -> tuple[codec.Message, float] | None:
+        """The queued message with the earliest time stamp, the order of a log (the
+        filter's reorder window takes up the downhole clock's offset, as offline); the
+        caller holds ``_cond``."""
+        heads = [q for q in self._queues.values() if q]
+        if not heads:
+            return None
+        return min(heads, key=lambda q: q[0][0].t_ns).popleft()
 
     def process_pending(self) -> int:
         """Process what is queued, in the calling thread; how many messages."""
         n = 0
         while True:
             with self._cond:
-                if not self._queue:
-                    return n
-                msg, received = self._queue.popleft()
+                item = self._pop()
+            if item is None:
+                return n
+            msg, received = item
             self._lag_s = time.monotonic() - received
             self._process(msg)
             n += 1
@@ -213,9 +232,9 @@ class TwinService:
         next_watch = time.monotonic()
         while not self._stop.is_set():
             with self._cond:
-                if not self._queue:
+                if not self._queued():
                     self._cond.wait(timeout=0.1)
-                item = self._queue.popleft() if self._queue else None
+                item = self._pop()
             now = time.monotonic()
             self.notifier.watchdog()
             if now >= next_watch:
@@ -277,7 +296,7 @@ class TwinService:
         if last is None:
             return
         with self._cond:
-            if self._queue:  # still working through what arrived: late, not stale
+            if self._queued():  # still working through what arrived: late, not stale
                 return
             age = now - self._last_surface
         interval = self.estimator.state.surface_interval_s or 0.0
@@ -379,7 +398,7 @@ class TwinService:
         counters.update(est.counters)
         counters.update(self._seq.counts())
         counters["notify_errors"] = self.notifier.errors
-        counters["queue_len"] = len(self._queue)
+        counters["queue_len"] = self._queued()
         counters["processing_p99_us"] = int(self.latency_percentile_s(99) * 1e6)
         return health_fields(
             SERVICE,
