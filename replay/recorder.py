@@ -11,7 +11,10 @@ The rig's metadata records (``drill/<rig-id>/meta/*``) arrive announced ahead of
 data, and are asked for whenever a file opens (a recorder that joins late, a rotated file);
 either way they go through the receive queue and into the open file when they arrive.
 Sequence numbers reveal lost samples; the replay's final health message (``replay.player``)
-also reveals a lost tail.
+also reveals a lost tail. While it runs the recorder holds the liveliness token
+``drill/<rig-id>/alive/recorder`` and publishes its counts on ``drill/<rig-id>/health/recorder``
+every ``health_every_s`` (received, lost and invalid per topic, files), which it records too;
+``tick`` is called from its loop (a systemd watchdog keep-alive).
 """
 
 from __future__ import annotations
@@ -32,7 +35,10 @@ import zenoh
 from replay import LogError, ReplayError, codec
 from replay.mcaplog import LogWriter
 from replay.player import REPLAY_SERVICE
-from replay.topics import HEALTH, decode_seq, meta_key, rig_keys, topic_of_key
+from replay.topics import HEALTH, alive_key, decode_seq, key, meta_key, rig_keys, topic_of_key
+from replay.zenoh_io import json_encoding
+
+RECORDER_SERVICE = "recorder"
 
 
 @dataclass(frozen=True)
@@ -42,6 +48,7 @@ class RecordSettings:
     rotate_s: float = 600.0
     max_chunk_s: float = 1.0
     meta_timeout_s: float = 30.0
+    health_every_s: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.rotate_s > 0:
@@ -145,6 +152,7 @@ class Recorder:
         self._tail_lost: Counter[str] = Counter()
         self._unsequenced = 0
         self._foreign = 0
+        self._started = time.monotonic()
         try:
             settings.out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -164,22 +172,60 @@ class Recorder:
             )
         )
 
-    def run(self, stop: threading.Event, ready: Callable[[], None] | None = None) -> RecordReport:
-        sub = self._session.declare_subscriber(rig_keys(self._s.rig_id), self._on_sample)
+    def run(
+        self,
+        stop: threading.Event,
+        ready: Callable[[], None] | None = None,
+        tick: Callable[[], None] | None = None,
+    ) -> RecordReport:
+        rig = self._s.rig_id
+        sub = self._session.declare_subscriber(rig_keys(rig), self._on_sample)
+        health = self._session.declare_publisher(
+            key(rig, HEALTH.name, RECORDER_SERVICE), encoding=json_encoding(HEALTH.schema_name)
+        )
+        token = self._session.liveliness().declare_token(alive_key(rig, RECORDER_SERVICE))
         if ready:
             ready()
+        next_health = time.monotonic()
         try:
             while not stop.is_set():
                 with contextlib.suppress(queue.Empty):
                     self._dispatch(self._queue.get(timeout=0.1))
                 if self._writer is not None:
                     self._writer.flush_idle(self._s.max_chunk_s)
+                if tick:
+                    tick()
+                if time.monotonic() >= next_health:
+                    next_health = time.monotonic() + self._s.health_every_s
+                    health.put(codec.encode(HEALTH.name, self._health("ok")))
         finally:
             sub.undeclare()
             self._drain()
+            health.put(codec.encode(HEALTH.name, self._health("finished")))
+            token.undeclare()
+            health.undeclare()
             if self._writer is not None:
                 self._writer.close()
         return self._report()
+
+    def _health(self, status: str) -> dict[str, object]:
+        r = self._report()
+        counters = {f"received_{t}": n for t, n in r.received.items()}
+        counters |= {f"lost_{t}": n for t, n in r.lost.items() if n}
+        for t, reasons in r.invalid.items():
+            counters |= {f"invalid_{reason}_{t}": n for reason, n in reasons.items()}
+        counters |= {"files": len(r.files), "duplicates": r.duplicates, "foreign": r.foreign}
+        lost = sum(r.lost.values())
+        fields: dict[str, object] = {
+            "t_ns": time.time_ns(),
+            "service": RECORDER_SERVICE,
+            "status": "degraded" if status == "ok" and lost else status,
+            "counters": counters,
+            "uptime_s": time.monotonic() - self._started,
+        }
+        if lost:
+            fields["message"] = f"{lost} samples lost on the way (sequence numbers)"
+        return fields
 
     def _drain(self) -> None:
         while True:
@@ -250,6 +296,7 @@ class Recorder:
         self._file_metadata = {}
         # A rotated file keeps the last records until fresher replies arrive.
         self._write_metadata()
+        w.flush()  # the header on disk at once: a file killed now is still readable
         self._ask_metadata()
         self._say(f"writing {path}")
         return w

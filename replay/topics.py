@@ -88,6 +88,11 @@ def rig_keys(rig_id: str) -> str:
     return f"{KEY_ROOT}/{check_rig_id(rig_id)}/**"
 
 
+def alive_key(rig_id: str, service: str) -> str:
+    """Liveliness token of a running service: ``drill/R/alive/<service>``."""
+    return f"{KEY_ROOT}/{check_rig_id(rig_id)}/alive/{check_rig_id(service)}"
+
+
 def meta_key(rig_id: str, name: str = "*") -> str:
     return f"{KEY_ROOT}/{check_rig_id(rig_id)}/meta/{name}"
 

@@ -72,6 +72,8 @@ def test_status_lists_the_services_with_rates_filter_and_last_alert(
     assert rig["rig_id"] == RIG
     services = {s["service"]: s for s in rig["services"]}
     assert services["twin"]["alive"] and services["alerts"]["alive"]
+    assert services["recorder"]["alive"] and services["recorder"]["status"] == "ok"
+    assert services["recorder"]["rates_hz"]["received_downhole"] > 50
     assert services["twin"]["status"] in ("ok", "degraded")
     assert services["twin"]["rates_hz"]["processed"] > 10  # 5x of 60 messages per log s
     assert services["alerts"]["rates_hz"]["received"] > 10
@@ -87,7 +89,7 @@ def test_status_lists_the_services_with_rates_filter_and_last_alert(
     assert f"rig {RIG}" in text.stdout
     lines = {line.split()[0]: line for line in text.stdout.splitlines() if line.startswith("  ")}
     assert "yes" in lines["twin"] and "processed" in lines["twin"]
-    assert "yes" in lines["alerts"]
+    assert "yes" in lines["alerts"] and "yes" in lines["recorder"]
     assert "last alert: stick_slip" in text.stdout
     assert "NIS mean" in text.stdout
 

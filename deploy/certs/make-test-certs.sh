@@ -6,7 +6,7 @@
 # OUTDIR receives:
 #   ca.pem                    test CA (self-signed); its key ca.key stays in OUTDIR
 #   router.pem router.key     router certificate, SAN IP:127.0.0.1 and DNS:localhost
-#   <role>.pem <role>.key     client certificate with CN=<role>, for acquisition twin alerts viewer
+#   <role>.pem <role>.key     client certificate with CN=<role>, for acquisition twin alerts recorder viewer
 #   other-ca.pem              a second, unrelated CA
 #   intruder.pem intruder.key client certificate (CN=acquisition) signed by the unrelated CA
 #
@@ -20,7 +20,7 @@ if [[ $# -ne 1 ]]; then
 fi
 out=$1
 days=${CERT_DAYS:-30}
-roles=(acquisition twin alerts viewer)
+roles=(acquisition twin alerts recorder viewer)
 
 mkdir -p "$out"
 cd "$out"

@@ -264,7 +264,7 @@ def test_spoofed_surface_data_never_reaches_the_rig_services(
     )  # fmt: skip
     alerts = start_service("alerts", "--rig-id", RIG, "--rig", rig, *role("alerts"))
     recorder = start_service(
-        "record", "--rig-id", RIG, "--out", str(deployment.out / "rec"), *role("viewer")
+        "record", "--rig-id", RIG, "--out", str(deployment.out / "rec"), *role("recorder")
     )
     # joined through the file's endpoint (no fallback to an embedded router)
     twin.wait_for("zenoh client config .*: ready")
@@ -302,6 +302,7 @@ def test_spoofed_surface_data_never_reaches_the_rig_services(
         alive = list(watcher.liveliness().get(f"drill/{RIG}/alive/*", timeout=3.0))
         assert sorted(str(r.ok.key_expr) for r in alive if r.ok) == [
             liveliness_key(RIG, "alerts"),
+            liveliness_key(RIG, "recorder"),
             liveliness_key(RIG, "twin"),
         ]
 

@@ -98,9 +98,14 @@ def test_round_trip_is_lossless_and_faster_than_20x_real_time(
     assert set(got) == set(want) | {"health"}
     for topic, msgs in want.items():
         assert got[topic] == msgs, f"{topic}: recorded messages differ"
-    finished = json.loads(got["health"][-1][1])
+    health = [json.loads(data) for _, data in got["health"]]
+    finished = [h for h in health if h["service"] == "replay"][-1]
     assert finished["status"] == "finished"
     assert finished["counters"] == {f"published_{t}": n for t, n in original.counts().items()}
+    # the recorder's own reports are in the recording too: what it received, nothing lost
+    mine = [h for h in health if h["service"] == "recorder"]
+    assert mine and {h["service"] for h in health} == {"replay", "recorder"}
+    assert all(h["status"] == "ok" and "lost_surface" not in h["counters"] for h in mine)
     assert rec.metadata == original.metadata, recorder.output + replay_out
     assert {t: rec.schemas[t] for t in want} == {t: original.schemas[t] for t in want}
     # Real-time factor measured on the receiving side: data span over receive span.

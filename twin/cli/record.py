@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         say(how)
         with stop_on_signals() as stop:
-            report = Recorder(session, settings, say).run(stop, ready=ready)
+            report = Recorder(session, settings, say).run(stop, ready=ready, tick=notifier.watchdog)
         notifier.stopping()
         say(report.text())
     finally:

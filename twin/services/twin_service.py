@@ -47,8 +47,8 @@ from replay.topics import (
     BIT_STATE_SMOOTHED,
     DOWNHOLE,
     HEALTH,
-    KEY_ROOT,
     SURFACE,
+    alive_key,
     check_rig_id,
     decode_seq,
     encode_seq,
@@ -81,7 +81,7 @@ SPREAD_WINDOW = 500  # recent estimates whose spread a stale estimate grows towa
 
 
 def liveliness_key(rig_id: str, service: str = SERVICE) -> str:
-    return f"{KEY_ROOT}/{check_rig_id(rig_id)}/alive/{check_rig_id(service)}"
+    return alive_key(rig_id, service)
 
 
 class TwinService:
