@@ -65,7 +65,7 @@ def test_services_notify_ready_watchdog_and_stopping(
         for sock in sockets.values():
             got = sock.wait("READY=1")
             assert any(line.startswith("STATUS=") for d in got for line in d.splitlines())
-        for name in ("twin", "alerts"):  # the worker loops keep the watchdog fed
+        for name in ("twin", "alerts", "record"):  # the worker loops keep the watchdog fed
             t0 = time.monotonic()
             sockets[name].wait("WATCHDOG=1", count=3, timeout_s=5)
             assert time.monotonic() - t0 < 2.0, f"{name}: watchdog keep-alive too slow"
