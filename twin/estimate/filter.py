@@ -5,9 +5,10 @@ Why an EKF (``filterpy.kalman.predict`` on a Stepper-propagated mean, the Joseph
 update sharing its innovation covariance with the NIS): the
 linear string is exact and linear (``Ad``), every measurement is linear in the state, and
 the only nonlinearity is the bit torque, a function of three scalars (see
-``twin.estimate.process``). The Jacobian therefore costs four extra Stepper steps, while an
-unscented filter would need 2n+1 = 57 steps per step on the field rig (too slow for 20x
-real time) and its sigma points would straddle the stick/slip switch anyway. A plain
+``twin.estimate.process``). The Jacobian therefore costs four extra bit-torque evaluations
+of the Stepper (one extra linear step), while an unscented filter would need 2n+1 = 57
+steps per step on the field rig (too slow for 20x real time) and its sigma points would
+straddle the stick/slip switch anyway. A plain
 ``KalmanFilter`` would lose the stick phases the issue asks to predict through.
 
 The step is pure: ``step(state, message) -> (state, outputs)``. Messages are
@@ -22,9 +23,11 @@ filter's time.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 from filterpy.kalman import predict
@@ -162,17 +165,19 @@ class Outputs:
 
 @dataclass(frozen=True)
 class _Window:
-    """Moving window of NIS values of one sensor."""
+    """Moving window of NIS values of one sensor (its array never changed in place)."""
 
-    values: tuple[float, ...] = ()
+    values: np.ndarray = field(default_factory=lambda: np.empty(0))
     dof: int = 0
+    mean: float = 0.0  # of ``values`` (0 when empty)
 
     def add(self, nis: float, dof: int, n: int) -> _Window:
-        return _Window((*self.values, nis)[-n:], dof)
+        values = np.concatenate((self.values, (nis,)))[-n:]
+        # np.mean's pairwise sum and division, without its dispatch
+        return _Window(values, dof, float(np.add.reduce(values)) / len(values))
 
-    @property
-    def mean(self) -> float:
-        return float(np.mean(self.values)) if self.values else 0.0
+
+_NO_WINDOW = _Window()
 
 
 @dataclass(frozen=True)
@@ -211,6 +216,18 @@ class FilterState:
     t_ref_nm: float = 1.0
     w_ref_rad_s: float = 1.0
 
+    def evolve(self, **changes: Any) -> FilterState:
+        """This state with ``changes``: ``dataclasses.replace`` without its per-field
+        machinery (no ``__post_init__`` to run), as every message makes several."""
+        if not changes.keys() <= _STATE_FIELDS:
+            raise TypeError(f"FilterState has no field {sorted(changes.keys() - _STATE_FIELDS)}")
+        new = object.__new__(FilterState)
+        new.__dict__.update(self.__dict__, **changes)
+        return new
+
+
+_STATE_FIELDS = frozenset(f.name for f in fields(FilterState))
+
 
 class Filter:
     """The filter of one model on one rig: settings and process model, no mutable state."""
@@ -226,6 +243,25 @@ class Filter:
         n_dyn = process.lin.twist_index
         self._speed_rows = np.arange(n_dyn)
         self._eye = np.eye(self.n)
+        self._diag = np.arange(self.n) * (self.n + 1)  # flat indices of the diagonal
+        # shape of the white bit-torque noise after the step (``_q``)
+        nx = process.n_x
+        self._gg = np.zeros((self.n, self.n))
+        self._gg[:nx, :nx] = np.outer(self._g_tob, self._g_tob)
+        # per (stream, channel): sensor variance and the modelling-error fraction with
+        # whether it refers to the reference speed (else the reference torque)
+        c = config
+        self._noise: dict[tuple[str, str], tuple[float, float, bool]] = {}
+        for stream, measured in MEASURED.items():
+            for _, channel, _ in measured:
+                sensor = float(c.noise.get(f"{stream}.{channel}", 0.0))
+                if channel.endswith("speed"):
+                    model = (c.model_error_speed, True)
+                elif channel == "downhole_torque":
+                    model = (c.model_error_downhole_torque, False)
+                else:
+                    model = (c.model_error, False)
+                self._noise[stream, channel] = (sensor**2, *model)
 
     # ----------------------------------------------------------------- messages
 
@@ -266,16 +302,17 @@ class Filter:
         if state.t0_ns is None:
             if msg.topic != SURFACE:
                 return state, Outputs(events=(f"before_surface_{msg.topic}",))
-            state = replace(state, t0_ns=msg.t_ns)
+            state = state.evolve(t0_ns=msg.t_ns)
         s = self.sample(msg, state.t0_ns)  # type: ignore[arg-type]
         if s is None:
             return state, Outputs()
         newest = dict(state.newest_s)
         newest[s.stream] = max(newest.get(s.stream, -math.inf), s.t_s)
         if state.started and s.t_s < self._grid_t(state.k) - 0.5 * self.config.dt_s:
-            return replace(state, newest_s=newest), Outputs(events=(f"stale_{s.stream}",))
-        pending = tuple(sorted((*state.pending, s), key=lambda x: (x.t_s, x.stream)))
-        state = replace(state, pending=pending, newest_s=newest)
+            return state.evolve(newest_s=newest), Outputs(events=(f"stale_{s.stream}",))
+        i = bisect.bisect_right(state.pending, (s.t_s, s.stream), key=_order)
+        pending = (*state.pending[:i], s, *state.pending[i:])
+        state = state.evolve(pending=pending, newest_s=newest)
         return self._release(state, flush=False)
 
     def flush(self, state: FilterState) -> tuple[FilterState, Outputs]:
@@ -297,7 +334,7 @@ class Filter:
             live = [t for name, t in state.newest_s.items() if t >= newest - window]
             if not (flush or head.t_s <= newest - window or all(t >= head.t_s for t in live)):
                 break
-            state = replace(state, pending=state.pending[1:])
+            state = state.evolve(pending=state.pending[1:])
             state, est, recs, ev = self._apply(state, head)
             records += recs
             events += ev
@@ -319,8 +356,7 @@ class Filter:
         w_ref = max(self._top_speed(s), abs(u) if self.process.top_mode != TORQUE else 0.0, 1.0)
         w_ref = max(w_ref, state.w_ref_rad_s)
         p = self._p0(t_ref, w_ref)
-        return replace(
-            state,
+        return state.evolve(
             started=True,
             xa=xa,
             p=p,
@@ -359,7 +395,7 @@ class Filter:
         if not names:
             return steady
         t_ref = self._static_torque(steady[1], wob_n)
-        probe = replace(state, t_ref_nm=t_ref, w_ref_rad_s=max(abs(u), 1.0))
+        probe = state.evolve(t_ref_nm=t_ref, w_ref_rad_s=max(abs(u), 1.0))
         var = np.array([self._noise_var(probe, s.stream, c) for c in names])
         z = np.array([s.values[c] for c in names])
 
@@ -401,19 +437,17 @@ class Filter:
         )
 
     def _q(self, state: FilterState) -> tuple[np.ndarray, np.ndarray]:
-        """Process noise entering before the step (node speeds, scale, offset: a held bit
-        absorbs it) and after it (white bit torque: what the law gets wrong, also whether
-        the bit is held at all, so a measured bit speed can break a wrong stick)."""
+        """Process noise entering before the step (its diagonal: node speeds, scale,
+        offset; a held bit absorbs it) and after it (white bit torque: what the law gets
+        wrong, also whether the bit is held at all, so a measured bit speed can break a
+        wrong stick)."""
         c, dt, proc = self.config, self.config.dt_s, self.process
-        nx = proc.n_x
         before = np.zeros(self.n)
         before[self._speed_rows] = (c.q_speed * state.w_ref_rad_s) ** 2 * dt
         before[proc.i_scale] = c.q_scale**2 * dt
         before[proc.i_offset] = (c.q_offset * state.t_ref_nm) ** 2 * dt
-        after = np.zeros((self.n, self.n))
-        g = self._g_tob
-        after[:nx, :nx] = np.outer(g, g) * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
-        return np.diag(before), after
+        after = self._gg * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
+        return before, after
 
     def _mode(self, state: FilterState, t_s: float) -> str:
         fused = t_s - state.last_downhole_s <= self.config.fused_timeout_s
@@ -442,7 +476,7 @@ class Filter:
         n_steps = k_target - state.k
         if n_steps <= 0:
             # a sample on the current step (after another stream's there): its input holds
-            return replace(state, u=u_target), records
+            return state.evolve(u=u_target), records
         q_before, q_after = self._q(state)
         acc = dict(state.acc)
         u_prev = state.u
@@ -459,11 +493,12 @@ class Filter:
                 state.wob_n,  # type: ignore[arg-type]
             )
             p_old = state.p
+            p_in = p_old.copy()  # type: ignore[union-attr]
+            p_in.flat[self._diag] += q_before
             # F's bit row is zero in stick: the hold torque takes up the noise before it
-            _, p = predict(state.xa, p_old + q_before, f, q_after)
+            _, p = predict(state.xa, p_in, f, q_after)
             acc = _accumulate(acc, self.process, xa, u1)
-            state = replace(
-                state,
+            state = state.evolve(
                 k=state.k + 1,
                 xa=xa,
                 p=p,
@@ -476,7 +511,7 @@ class Filter:
                 tob_p=p_old,
                 surface_at_k=(),
             )
-        return replace(state, u=u_target, acc=acc), records
+        return state.evolve(u=u_target, acc=acc), records
 
     def _apply(
         self, state: FilterState, s: Sample
@@ -485,7 +520,7 @@ class Filter:
         events: list[str] = []
         if not state.started:
             if s.wob_n is not None:
-                state = replace(state, wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
+                state = state.evolve(wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
             if s.stream != SURFACE:
                 return state, None, [], [f"before_surface_{s.stream}"]
             if state.wob_n is None and self.config.wob_default_n is None:
@@ -496,18 +531,17 @@ class Filter:
         k_target = max(state.k, round(s.t_s / self.config.dt_s))
         u_target = s.u if s.u is not None else state.u
         if s.wob_n is not None and (s.stream == SURFACE or not self._surface_wob(state)):
-            state = replace(state, wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
+            state = state.evolve(wob_n=s.wob_n, wob_from_surface=s.stream == SURFACE)
         state, records = self._predict_to(state, k_target, u_target)
         state, _nis, dof = self._update(state, s)
         if s.stream == DOWNHOLE and dof > 0:
-            state = replace(state, last_downhole_s=s.t_s)
+            state = state.evolve(last_downhole_s=s.t_s)
         if s.stream == SURFACE:
             interval = state.surface_interval_s
             if state.last_surface_s is not None:
                 d = s.t_s - state.last_surface_s
                 interval = d if interval is None else 0.9 * interval + 0.1 * d
-            state = replace(
-                state,
+            state = state.evolve(
                 last_surface_s=s.t_s,
                 surface_interval_s=interval,
                 # the run's reference speed: the surface speed once it is reached
@@ -533,31 +567,34 @@ class Filter:
         acc.pop(s.stream, None)
         if s.stream == SURFACE and count and mean is not None:
             i_bit = proc.index["bit_speed"]
-            spread = max(float(sq[i_bit] / count - (mean[i_bit] / count) ** 2), 0.0)
-            state = replace(state, bit_spread=spread)
+            m1, m2 = float(mean[i_bit]), float(sq[i_bit])
+            spread = max(m2 / count - (m1 / count) ** 2, 0.0)
+            state = state.evolve(bit_spread=spread)
         if not names:
-            return replace(state, acc=acc), 0.0, 0
-        h = np.array([proc.channels[c].h_x for c in names])
-        hu = np.array([proc.channels[c].h_u for c in names])
+            return state.evolve(acc=acc), 0.0, 0
+        rows = np.array([proc.index[c] for c in names])
+        h = proc.h_all[rows]
         z = np.array([s.values[c] for c in names])
         xa, p = state.xa, state.p
-        pred_now = h @ xa + hu * state.u  # type: ignore[operator]
-        extra = np.zeros(len(names))
+        r_diag = np.array([self._noise_var(state, s.stream, c) for c in names])
         if count and mean is not None:
             # box-averaged channels: innovation against the mean along the trajectory since
             # the stream's last sample, and its spread added to the noise
-            pred = np.array([mean[proc.index[c]] for c in names]) / count
-            var = np.array([sq[proc.index[c]] for c in names]) / count - pred**2
-            extra = np.maximum(var, 0.0)
+            pred = mean[rows] / count
+            var = sq[rows] / count - pred**2
+            r_diag += np.maximum(var, 0.0)
         else:
-            pred = pred_now
-        r = np.diag(np.array([self._noise_var(state, s.stream, c) for c in names]) + extra)
+            pred = h @ xa + proc.hu_all[rows] * state.u  # type: ignore[operator]
         y = z - pred
         ph = p @ h.T  # type: ignore[operator]
-        s_mat = h @ ph + r
+        s_mat = h @ ph
+        s_mat.flat[:: len(names) + 1] += r_diag
+        rhs = np.empty((len(names), self.n + 1))
+        rhs[:, :-1] = ph.T
+        rhs[:, -1] = y
         try:
             # one solve gives the gain and the NIS (as filterpy's update, Joseph form)
-            sol = np.linalg.solve(s_mat, np.column_stack([ph.T, y]))
+            sol = np.linalg.solve(s_mat, rhs)
         except np.linalg.LinAlgError:
             x_new, p_new, nis = xa, p, math.inf  # no update; the NIS check re-initializes
         else:
@@ -565,13 +602,13 @@ class Filter:
             nis = float(y @ sol[:, -1])
             x_new = xa + k @ y  # type: ignore[operator]
             ikh = self._eye - k @ h
-            p_new = ikh @ p @ ikh.T + k @ r @ k.T
+            p_new = ikh @ p @ ikh.T + (k * r_diag) @ k.T  # K R K^T, R diagonal
         x_new, aux = self._stick_projection(x_new, state.aux)  # type: ignore[arg-type]
-        window = state.nis.get(s.stream, _Window()).add(nis, len(names), self.config.nis_window)
+        window = state.nis.get(s.stream, _NO_WINDOW).add(nis, len(names), self.config.nis_window)
         nis_all = dict(state.nis)
         nis_all[s.stream] = window
-        state = replace(
-            state, xa=x_new, p=p_new, aux=aux, acc=acc, nis=nis_all, last_nis=(nis, len(names))
+        state = state.evolve(
+            xa=x_new, p=p_new, aux=aux, acc=acc, nis=nis_all, last_nis=(nis, len(names))
         )
         return state, nis, len(names)
 
@@ -579,29 +616,25 @@ class Filter:
         """An update that takes the bit speed to or below zero puts it in stick (the bit
         drills forward; the Stepper decides at the next step whether it breaks away)."""
         w = float(xa[self.ib])
-        if w <= 0.0:
+        stuck = w <= 0.0
+        if stuck:
             xa = xa.copy()
             xa[self.ib] = 0.0
-            return xa, replace(aux, omega_bit_rad_s=0.0, stuck=True)
-        return xa, replace(aux, omega_bit_rad_s=w, stuck=False)
+            w = 0.0
+        a = aux
+        return xa, StepState(a.x, w, a.alpha_rad_s2, a.phi_bit_rad, stuck, a.z_law, a.z_eff)
 
     def _noise_var(self, state: FilterState, stream: str, channel: str) -> float:
-        c = self.config
-        sensor = float(c.noise.get(f"{stream}.{channel}", 0.0))
-        if channel.endswith("speed"):
-            model = c.model_error_speed * state.w_ref_rad_s
-        elif channel == "downhole_torque":
-            model = c.model_error_downhole_torque * state.t_ref_nm
-        else:
-            model = c.model_error * state.t_ref_nm
-        return sensor**2 + model**2
+        sensor_var, fraction, of_speed = self._noise[stream, channel]
+        model = fraction * (state.w_ref_rad_s if of_speed else state.t_ref_nm)
+        return sensor_var + model**2
 
     def _health(self, state: FilterState, stream: str) -> tuple[FilterState, str]:
         """Finite covariance and NIS consistency; a problem names itself."""
         p = state.p
-        if not (np.all(np.isfinite(state.xa)) and np.all(np.isfinite(p))):  # type: ignore[arg-type]
+        if not (np.isfinite(state.xa).all() and np.isfinite(p).all()):  # type: ignore[arg-type]
             return state, "non-finite state or covariance"
-        if np.any(np.diag(p) < 0):  # type: ignore[arg-type]
+        if (p.diagonal() < 0).any():  # type: ignore[union-attr]
             return state, "negative variance"
         w = state.nis.get(stream)
         n = self.config.nis_window
@@ -612,17 +645,17 @@ class Filter:
         return state, ""
 
     def _reinitialize(self, state: FilterState, s: Sample) -> FilterState:
-        fresh = self._initialize(replace(state, started=False), s)
-        return replace(fresh, reinits=state.reinits + 1, k=state.k)
+        fresh = self._initialize(state.evolve(started=False), s)
+        return fresh.evolve(reinits=state.reinits + 1, k=state.k)
 
     def _estimate(self, state: FilterState, s: Sample, reinit: bool) -> BitEstimate:
         xa, p = state.xa, state.p
         ib = self.ib
         tob_var = float(state.tob_grad @ state.tob_p @ state.tob_grad)  # type: ignore[operator]
         windows = {
-            name: Innovation(w.values[-1], w.dof, w.mean, len(w.values))
+            name: Innovation(float(w.values[-1]), w.dof, w.mean, len(w.values))
             for name, w in state.nis.items()
-            if w.values
+            if len(w.values)
         }
         own = windows.get(SURFACE, Innovation(0.0, 0, 0.0, 0))
         resolved = self.resolves(state)
@@ -650,6 +683,10 @@ class Filter:
         return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
 
 
+def _order(s: Sample) -> tuple[float, str]:
+    return s.t_s, s.stream
+
+
 def _accumulate(
     acc: dict[str, tuple[int, np.ndarray | None, np.ndarray | None]],
     proc: ProcessModel,
@@ -658,11 +695,12 @@ def _accumulate(
 ) -> dict[str, tuple[int, np.ndarray | None, np.ndarray | None]]:
     """Add the predicted channels at one grid step to every stream's running mean."""
     values = proc.h_all @ xa + proc.hu_all * u
+    squares = values**2
     out = {}
     for stream in MEASURED:
         count, s1, s2 = acc.get(stream, (0, None, None))
         if s1 is None:
-            out[stream] = (1, values.copy(), values**2)
+            out[stream] = (1, values.copy(), squares.copy())
         else:
-            out[stream] = (count + 1, s1 + values, s2 + values**2)  # type: ignore[operator]
+            out[stream] = (count + 1, s1 + values, s2 + squares)  # type: ignore[operator]
     return out

@@ -18,9 +18,11 @@ torque of the step depends on the state only through the free bit-speed predicti
          [0, 1, 0], [0, 0, 1]],
 
 with the four partial derivatives taken by one-sided finite differences over the Stepper
-(four extra steps per slipping step; torques of distributed effects are held in the
-Jacobian). A held bit's torque is the hold torque w_free / b, so a step that ends in stick
-has dT/dw_free = 1/b and no other dependence (no extra steps).
+(four extra bit-torque evaluations, ``Stepper.bit_torque``, per slipping step; only the
+w_free one needs its own free prediction, as w0, s and b leave it unchanged; torques of
+distributed effects are held in the Jacobian). A held bit's torque is the hold torque
+w_free / b, so a step that ends in stick has dT/dw_free = 1/b and no other dependence (no
+extra evaluations).
 
 Measurements are linear in ``x`` given the top input ``u``: ``z = h_x . x + h_u u``
 (top speed, surface torque, motor torque, bit speed, downhole torque), built from the
@@ -31,7 +33,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -115,6 +117,9 @@ class ProcessModel:
         self._g_tob = disc.g_tob.copy()
         self._h_wfree = 1.0 / float(disc.ad[lin.bit_index, lin.bit_index])
         self._hold_slope = -1.0 / float(disc.g_tob[lin.bit_index])  # dT_hold / dw_free
+        # F's linear part (module doc), the bit-torque terms added per step
+        self._f_linear = np.eye(self.n)
+        self._f_linear[: self.n_x, : self.n_x] = disc.ad
         self.channels = self._channels()
         names = list(self.channels)
         self.index = {c: i for i, c in enumerate(names)}
@@ -169,7 +174,9 @@ class ProcessModel:
         z_eff = list(aux.z_eff)
         z_eff[self._i_corr] = (float(xa[self.i_scale]), float(xa[self.i_offset]))
         w = float(xa[self.bit_index])
-        return replace(aux, x=xa[: self.n_x], omega_bit_rad_s=w, z_eff=tuple(z_eff))
+        return StepState(
+            xa[: self.n_x], w, aux.alpha_rad_s2, aux.phi_bit_rad, aux.stuck, aux.z_law, tuple(z_eff)
+        )
 
     def initial(self, u: float, wob_n: float, moving: bool) -> tuple[np.ndarray, StepState]:
         """Augmented mean and memory at rest or in steady rotation at input ``u``."""
@@ -188,36 +195,39 @@ class ProcessModel:
         self, xa: np.ndarray, aux: StepState, t_s: float, u0: float, u1: float, wob_n: float
     ) -> tuple[np.ndarray, StepState, np.ndarray, float, np.ndarray]:
         """One step: (mean, memory, F, TOB held over the step, its gradient in ``xa``)."""
-        step = self.stepper.step
+        stepper = self.stepper
         s = self.step_state(xa, aux)
-        s1, out = step(s, t_s, u0, u1, wob_n)
-        t_base = out.tob_nm
         ib = self.bit_index
+        x_free = stepper.free_prediction(s, t_s, u0, u1)
+        w_free = float(x_free[ib])
+        s1, out = stepper.finish_step(s, x_free, t_s, wob_n)
+        t_base = out.tob_nm
         if s1.stuck:
             # held: the torque is the hold torque w_free / b, whatever w0, s and b are
             d_wfree, d_w0, d_s, d_b = self._hold_slope, 0.0, 0.0, 0.0
         else:
+            # w0, s and b leave the free prediction as it is: only the bit torque is redone
             hw = 1e-6 * max(1.0, abs(s.omega_bit_rad_s))
             x_pert = s.x.copy()
             x_pert[ib] += hw * self._h_wfree
-            d_wfree = (step(replace(s, x=x_pert), t_s, u0, u1, wob_n)[1].tob_nm - t_base) / hw
-            w_pert = replace(s, omega_bit_rad_s=s.omega_bit_rad_s + hw)
-            d_w0 = (step(w_pert, t_s, u0, u1, wob_n)[1].tob_nm - t_base) / hw
+            w_free_pert = float(stepper.free_prediction(_with_x(s, x_pert), t_s, u0, u1)[ib])
+            d_wfree = (stepper.bit_torque(s, w_free_pert, t_s, wob_n)[0] - t_base) / hw
+            w_pert = _with_omega(s, s.omega_bit_rad_s + hw)
+            d_w0 = (stepper.bit_torque(w_pert, w_free, t_s, wob_n)[0] - t_base) / hw
             hs = 1e-6
-            d_s = (self._perturbed(s, 0, hs, t_s, u0, u1, wob_n) - t_base) / hs
+            d_s = (self._perturbed(s, 0, hs, w_free, t_s, wob_n) - t_base) / hs
             hb = 1e-6 * max(abs(t_base), 1e-6)
-            d_b = (self._perturbed(s, 1, hb, t_s, u0, u1, wob_n) - t_base) / hb
-        n, nx = self.n, self.n_x
-        f = np.eye(n)
-        f[:nx, :nx] = self.stepper.disc.ad
+            d_b = (self._perturbed(s, 1, hb, w_free, t_s, wob_n) - t_base) / hb
+        nx = self.n_x
+        f = self._f_linear.copy()
         dt_dx = d_wfree * self._ad_bit
         dt_dx[ib] += d_w0
-        f[:nx, :nx] += np.outer(self._g_tob, dt_dx)
+        f[:nx, :nx] += self._g_tob[:, None] * dt_dx  # outer product
         f[:nx, self.i_scale] = self._g_tob * d_s
         f[:nx, self.i_offset] = self._g_tob * d_b
         if s1.stuck:
             f[ib] = 0.0  # a held bit ends the step at rest, exactly
-        grad = np.zeros(n)
+        grad = np.zeros(self.n)
         grad[:nx] = dt_dx
         grad[self.i_scale] = d_s
         grad[self.i_offset] = d_b
@@ -225,13 +235,13 @@ class ProcessModel:
         return x_new, s1, f, t_base, grad
 
     def _perturbed(
-        self, s: StepState, which: int, h: float, t_s: float, u0: float, u1: float, wob_n: float
+        self, s: StepState, which: int, h: float, w_free: float, t_s: float, wob_n: float
     ) -> float:
         z_eff = list(s.z_eff)
         z = list(z_eff[self._i_corr])
         z[which] += h
         z_eff[self._i_corr] = tuple(z)
-        return self.stepper.step(replace(s, z_eff=tuple(z_eff)), t_s, u0, u1, wob_n)[1].tob_nm
+        return self.stepper.bit_torque(_with_z_eff(s, tuple(z_eff)), w_free, t_s, wob_n)[0]
 
     def travel_time_s(self) -> float:
         """Torsional travel time top to bit: a quarter period of the first top-fixed mode."""
@@ -239,3 +249,16 @@ class ProcessModel:
 
         f1 = natural_frequencies(self.chain, "top_fixed", 1).frequencies_hz[0]
         return 0.25 / f1 if f1 > 0 else math.inf
+
+
+# Stepper states differing in one field, built directly (the Jacobian's hot path).
+def _with_x(s: StepState, x: np.ndarray) -> StepState:
+    return StepState(x, s.omega_bit_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
+
+
+def _with_omega(s: StepState, omega_rad_s: float) -> StepState:
+    return StepState(s.x, omega_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
+
+
+def _with_z_eff(s: StepState, z_eff: tuple[State, ...]) -> StepState:
+    return StepState(s.x, s.omega_bit_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, z_eff)

@@ -155,12 +155,12 @@ def _gain(r: StepRecord, nxt: StepRecord) -> np.ndarray:
     """G_k = P_k|k F_{k+1}^T P_{k+1|k}^+ . States known exactly in the prior (zero
     variance) carry no correction: the pseudo-inverse leaves them out."""
     fp = nxt.f @ r.p_post
-    known = np.diag(nxt.p_prior) <= 0.0
-    g = np.zeros_like(r.p_post)
-    idx = np.flatnonzero(~known)
+    known = nxt.p_prior.diagonal() <= 0.0
     try:
-        if idx.size == known.size:
+        if not known.any():
             return np.linalg.solve(nxt.p_prior, fp).T
+        idx = np.flatnonzero(~known)
+        g = np.zeros_like(r.p_post)
         g[:, idx] = np.linalg.solve(nxt.p_prior[np.ix_(idx, idx)], fp[idx]).T
     except np.linalg.LinAlgError:
         return np.zeros_like(r.p_post)

@@ -227,6 +227,7 @@ class Stepper:
         self._b = -float(self.disc.g_tob[self.lin.bit_index])
         self._band = float(model.law.stick_band_rad_s)
         self._stateful = bool(self.hooks.stateful) or model.law.state_size > 0
+        self._bit_depth_m = chain.bit_depth_m
 
     def node_torques(
         self, t_s: float, x: np.ndarray, u: float, z_eff: tuple[State, ...]
@@ -273,19 +274,23 @@ class Stepper:
             x[self.lin.pi_index] = (carried[0] + resist[0]) / ki
         return StepState(x, omega, 0.0, 0.0, omega == 0.0, rest.z_law, rest.z_eff), tob
 
-    def step(
-        self, s: StepState, t_s: float, u0: float, u1: float, wob_n: float
-    ) -> tuple[StepState, StepOutput]:
-        """Advance one step from ``t_s``: top input ramps from u0 to u1, WOB held."""
-        disc, lin, bit, b = self.disc, self.lin, self.bit, self._b
-        dt = self.dt_s
+    def free_prediction(self, s: StepState, t_s: float, u0: float, u1: float) -> np.ndarray:
+        """The linear state at the end of a step from ``t_s`` with no bit torque (top
+        input ramping from u0 to u1, distributed torques held)."""
+        disc = self.disc
         x = disc.ad @ s.x
         x += disc.g_u0 * u0
         x += disc.g_u1 * (u1 - u0)
         if self.hooks.nodes:
             x += disc.g_nodes @ self.node_torques(t_s, s.x, u0, s.z_eff)
-        ib = lin.bit_index
-        w_free = float(x[ib])
+        return x
+
+    def bit_torque(
+        self, s: StepState, w_free: float, t_s: float, wob_n: float
+    ) -> tuple[float, float, BitContext]:
+        """Bit torque held over the step, bit speed at its end and the bit's context, given
+        the free prediction ``w_free`` of the bit speed (module doc: hold, implicit slip)."""
+        bit, b = self.bit, self._b
         omega = s.omega_bit_rad_s
         z_law, z_eff = s.z_law, s.z_eff
         ctx = bit.context(
@@ -295,7 +300,7 @@ class Stepper:
                 s.alpha_rad_s2,
                 wob_n,
                 s.phi_bit_rad,
-                self.chain.bit_depth_m,
+                self._bit_depth_m,
                 self.chain.bit_radius_m,
             ),
             z_eff,
@@ -303,25 +308,42 @@ class Stepper:
         t_static = bit.static(ctx, z_law, z_eff)
         t_hold = w_free / b
         if s.stuck and abs(t_hold) <= t_static:
-            torque, w_new = t_hold, 0.0
-        else:
-            sgn = math.copysign(1.0, omega if not s.stuck else t_hold)
-            w0 = omega if not s.stuck else sgn * self._band
-            t0 = bit.kinetic(ctx, w0, z_law, z_eff)
-            h = max(1e-6, 1e-4 * abs(w0))
-            slope = max(-0.5 / b, (bit.kinetic(ctx, w0 + sgn * h, z_law, z_eff) - t0) * sgn / h)
-            bs = b * slope
-            theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
-            w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
-            torque = t0 + theta * slope * (w_new - w0)
-            if w_new * sgn <= 0.0:
-                if abs(t_hold) <= t_static:
-                    torque, w_new = t_hold, 0.0
-                else:
-                    torque = math.copysign(t_static, t_hold)
-                    w_new = w_free - b * torque
-        x += disc.g_tob * torque
+            return t_hold, 0.0, ctx
+        sgn = math.copysign(1.0, omega if not s.stuck else t_hold)
+        w0 = omega if not s.stuck else sgn * self._band
+        t0 = bit.kinetic(ctx, w0, z_law, z_eff)
+        h = max(1e-6, 1e-4 * abs(w0))
+        t1 = bit.kinetic(ctx, w0 + sgn * h, z_law, z_eff)
+        slope = max(-0.5 / b, (t1 - t0) * sgn / h)
+        bs = b * slope
+        theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
+        w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
+        torque = t0 + theta * slope * (w_new - w0)
+        if w_new * sgn <= 0.0:
+            if abs(t_hold) <= t_static:
+                return t_hold, 0.0, ctx
+            torque = math.copysign(t_static, t_hold)
+            w_new = w_free - b * torque
+        return torque, w_new, ctx
+
+    def step(
+        self, s: StepState, t_s: float, u0: float, u1: float, wob_n: float
+    ) -> tuple[StepState, StepOutput]:
+        """Advance one step from ``t_s``: top input ramps from u0 to u1, WOB held."""
+        return self.finish_step(s, self.free_prediction(s, t_s, u0, u1), t_s, wob_n)
+
+    def finish_step(
+        self, s: StepState, x: np.ndarray, t_s: float, wob_n: float
+    ) -> tuple[StepState, StepOutput]:
+        """The step from ``t_s`` given its free prediction ``x`` (``free_prediction``; taken
+        over and completed in place): bit torque, bit state and memory at its end."""
+        dt = self.dt_s
+        ib = self.lin.bit_index
+        torque, w_new, ctx = self.bit_torque(s, float(x[ib]), t_s, wob_n)
+        x += self.disc.g_tob * torque
         x[ib] = w_new
+        omega = s.omega_bit_rad_s
+        z_law, z_eff = s.z_law, s.z_eff
         alpha = (w_new - omega) / dt
         phi = s.phi_bit_rad + 0.5 * (omega + w_new) * dt
         if self._stateful:
