@@ -29,11 +29,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from threadpoolctl import threadpool_limits
+
     from replay.zenoh_io import open_service_session, stop_on_signals
     from twin.estimate.filter import FilterConfig
     from twin.rig import load_rig
     from twin.services.twin_service import TwinService
 
+    # The filter's matrices are small (tens of states): BLAS threads only cost wake-ups.
+    threadpool_limits(1)
     say = functools.partial(print, flush=True)
     config = FilterConfig(
         use_downhole=not args.no_downhole,
