@@ -212,8 +212,13 @@ def test_twin_output_reaches_only_roles_allowed_to_read_it(deployment, start_rou
             meta_key(RIG, "rig"), lambda query: query.reply(query.key_expr, "rig: test")
         )
         try:
-            replies = list(s["twin"].get(meta_key(RIG, "rig"), timeout=3.0))
-            assert [r.ok.payload.to_string() for r in replies if r.ok] == ["rig: test"]
+            # the declaration reaches the router asynchronously: ask until it answers
+            deadline = time.monotonic() + 10.0
+            answers: list[str] = []
+            while not answers and time.monotonic() < deadline:
+                replies = s["twin"].get(meta_key(RIG, "rig"), timeout=1.0)
+                answers = [r.ok.payload.to_string() for r in replies if r.ok]
+            assert answers == ["rig: test"]
         finally:
             q.undeclare()
 
