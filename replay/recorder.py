@@ -13,8 +13,9 @@ either way they go through the receive queue and into the open file when they ar
 Sequence numbers reveal lost samples; the replay's final health message (``replay.player``)
 also reveals a lost tail. While it runs the recorder holds the liveliness token
 ``drill/<rig-id>/alive/recorder`` and publishes its counts on ``drill/<rig-id>/health/recorder``
-every ``health_every_s`` (received, lost and invalid per topic, files), which it records too;
-``tick`` is called from its loop (a systemd watchdog keep-alive).
+every ``health_every_s`` (received, lost and invalid per topic, files; not recorded itself, so
+a file opens with the first sample from the rig); ``tick`` is called from its loop (a
+systemd watchdog keep-alive).
 """
 
 from __future__ import annotations
@@ -143,6 +144,7 @@ class Recorder:
         self._writer: LogWriter | None = None
         self._file_metadata: dict[str, dict[str, str]] = {}
         self._meta_prefix = meta_key(settings.rig_id, "")
+        self._own_health = key(settings.rig_id, HEALTH.name, RECORDER_SERVICE)
         self._file_opened_ns = 0
         self._files: list[str] = []
         self._last_metadata: dict[str, dict[str, str]] = {}
@@ -159,6 +161,8 @@ class Recorder:
             raise LogError(f"{settings.out_dir}: cannot create: {err.strerror}") from err
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        if str(sample.key_expr) == self._own_health:
+            return
         if str(sample.key_expr).startswith(self._meta_prefix):
             self._queue_metadata(sample)
             return

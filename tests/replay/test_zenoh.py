@@ -102,10 +102,7 @@ def test_round_trip_is_lossless_and_faster_than_20x_real_time(
     finished = [h for h in health if h["service"] == "replay"][-1]
     assert finished["status"] == "finished"
     assert finished["counters"] == {f"published_{t}": n for t, n in original.counts().items()}
-    # the recorder's own reports are in the recording too: what it received, nothing lost
-    mine = [h for h in health if h["service"] == "recorder"]
-    assert mine and {h["service"] for h in health} == {"replay", "recorder"}
-    assert all(h["status"] == "ok" and "lost_surface" not in h["counters"] for h in mine)
+    assert {h["service"] for h in health} == {"replay"}  # not the recorder's own reports
     assert rec.metadata == original.metadata, recorder.output + replay_out
     assert {t: rec.schemas[t] for t in want} == {t: original.schemas[t] for t in want}
     # Real-time factor measured on the receiving side: data span over receive span.

@@ -292,8 +292,7 @@ def test_recorder_records_and_counts_bad_input(streams, tmp_path_factory, batch,
         worker.join(timeout=20)
         session.close()
     report = result[0]
-    # everything is recorded, bad or not (and the recorder's own health reports besides)
-    assert sum(n for t, n in report.received.items() if t != "health") == len(batch)
+    assert sum(report.received.values()) == len(batch)  # everything is recorded, bad or not
     invalid = Counter({f"{r}_{t}": n for t, rs in report.invalid.items() for r, n in rs.items()})
     stateless = {k: v for k, v in EXPECTED.items() if k not in ("duplicate", "backwards", "future")}
     want = Counter(f"{stateless[k]}_{t}" for t, k in batch if k in stateless)
