@@ -27,6 +27,18 @@ def _up(*args: str, timeout_s: float = 150.0) -> subprocess.CompletedProcess[str
     )
 
 
+def _up_in_background(out: Path, rig_id: str, *args: str) -> subprocess.Popen[str]:
+    """``twin up`` without a report, its output (stdout and stderr) read line by line."""
+    command = ["up", *args, "--no-report", "--out", str(out), "--rig-id", rig_id]
+    return subprocess.Popen(
+        [sys.executable, "-m", "twin", *command],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        text=True,
+    )
+
+
 def _processes_mentioning(*needles: str) -> list[str]:
     """Command lines of live processes that contain any of ``needles``."""
     found = []
@@ -101,27 +113,7 @@ def test_up_fails_clearly_and_cleans_up_when_a_service_cannot_start(tmp_path: Pa
 
 def test_up_stops_in_order_on_sigint_and_keeps_the_recording(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "twin",
-            "up",
-            "--duration",
-            "60",
-            "--rate",
-            "2",
-            "--out",
-            str(out),
-            "--rig-id",
-            "upint",
-            "--no-report",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
+    proc = _up_in_background(out, "upint", "--duration", "60", "--rate", "2")
     try:
         assert proc.stdout is not None
         lines = []
@@ -145,27 +137,7 @@ def test_up_stops_in_order_on_sigint_and_keeps_the_recording(tmp_path: Path) -> 
 
 def test_the_services_go_when_up_is_killed(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "twin",
-            "up",
-            "--duration",
-            "20",
-            "--rate",
-            "1",
-            "--out",
-            str(out),
-            "--rig-id",
-            "upkill",
-            "--no-report",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
-        text=True,
-    )
+    proc = _up_in_background(out, "upkill", "--duration", "20", "--rate", "1")
     try:
         assert proc.stdout is not None
         lines = []

@@ -190,7 +190,6 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     to the receipt of its bit_state at 1x (surface only, so no stream holds the reorder
     window); the per-sample processing p99 is the service's own figure (its final health
     report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample)."""
-    import socket
     import subprocess
     import sys
     import tempfile
@@ -203,6 +202,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     from replay.topics import HEALTH, key
     from replay.zenoh_io import ZenohSettings, open_session
     from twin.services.twin_service import SERVICE, liveliness_key
+    from twin.up import free_endpoint
 
     def twin(*args: str) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
@@ -211,9 +211,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
             stderr=subprocess.DEVNULL,
         )
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    endpoint = free_endpoint()
     out: dict[str, Any] = {}
     procs = [twin("router", "--listen", endpoint)]
     try:
