@@ -32,6 +32,11 @@ from replay.topics import HEALTH, TRUTH, encode_seq, key, meta_key, topic
 from replay.zenoh_io import json_encoding
 
 REPLAY_SERVICE = "replay"
+# The replay wakes at most once a tick and sends everything due by then: a burst costs the
+# network threads of every process on the path one wake-up, not one per sample (at 2000
+# samples/s a subscriber's CPU per sample falls about 5x). Samples go out late by less
+# than a tick, never early.
+PACING_TICK_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -226,6 +231,7 @@ def replay_log(
     t_first = items[0].log_time_ns
     t_last = t_first
     start = time.monotonic()
+    woke = start
     passes = 0
     try:
         while not stop.is_set():
@@ -234,9 +240,11 @@ def replay_log(
             for item in items:
                 if rate is not None:
                     due = start + (item.log_time_ns + offset - t_first) / 1e9 / rate
-                    delay = due - time.monotonic()
-                    if delay > 0 and stop.wait(delay):
-                        break
+                    now = time.monotonic()
+                    if due > now:
+                        if stop.wait(max(due, woke + PACING_TICK_S) - now):
+                            break
+                        woke = time.monotonic()
                 elif stop.is_set():
                     break
                 pubs[item.key].put(

@@ -10,6 +10,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import zenoh
 from mcap.reader import make_reader
@@ -17,6 +18,7 @@ from mcap.reader import make_reader
 from replay.codec import Decoder, Message
 from replay.generator import GenerateSettings, generate
 from replay.mcaplog import Log, LogMessage, read_log
+from replay.player import PACING_TICK_S
 from replay.topics import rig_keys
 from replay.zenoh_io import ZenohSettings, open_session
 
@@ -305,3 +307,35 @@ def test_recorder_joining_late_asks_for_the_metadata_it_missed(
     assert "lost" in recorder.output and "missed at start" in recorder.output
     (log,) = (read_log(f) for f in _recorded(out))
     assert log.metadata == original.metadata, recorder.output
+
+
+def test_paced_replay_keeps_the_log_timing_and_sends_each_tick_in_one_burst(
+    zenoh_router: str, run_replay: Callable[..., str], tmp_path: Path
+) -> None:
+    log = tmp_path / "paced.mcap"
+    generate(GenerateSettings("field", duration_s=40.0, surface_hz=50.0, downhole_hz=50.0), log)
+    rate = 10.0
+    observer, seen = _observe(zenoh_router, "PC")
+    try:
+        run_replay(log, "PC", zenoh_router, "--rate", str(rate))
+    finally:
+        observer.close()
+    data = sorted((when, t_ns) for when, k, t_ns in seen if k.endswith(("/surface", "/downhole")))
+    counts = read_log(log).counts()
+    assert len(data) == counts["surface"] + counts["downhole"]
+    when = np.array([w for w, _ in data])
+    due = np.array([t for _, t in data], dtype=float) / 1e9 / rate
+    lateness = (when - when[0]) - (due - due[0])
+    span_ratio = (when[-1] - when[0]) / (due[-1] - due[0])
+    bursts = 1 + int(np.sum(np.diff(when) > 1e-3))
+    print(
+        f"\npaced at {rate:g}x: span ratio {span_ratio:.4f}, lateness min "
+        f"{lateness.min() * 1e3:.2f} ms p50 {np.median(lateness) * 1e3:.2f} ms, "
+        f"{bursts} bursts for {len(data)} samples"
+    )
+    # never early (the first sample may itself be late by up to a tick), at the log's pace
+    assert lateness.min() >= -(PACING_TICK_S + 1e-3)
+    assert np.median(lateness) <= PACING_TICK_S + 2e-3
+    assert abs(span_ratio - 1.0) < 0.02
+    # one wake-up per tick, not per sample time (500 a second here against 200 ticks)
+    assert bursts <= 1.5 * (when[-1] - when[0]) / PACING_TICK_S
