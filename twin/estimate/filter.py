@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from filterpy.kalman import predict
+from scipy.linalg.lapack import dposv
 
 from replay.codec import Message
 from twin.estimate import EstimationError
@@ -592,10 +593,11 @@ class Filter:
         rhs = np.empty((len(names), self.n + 1))
         rhs[:, :-1] = ph.T
         rhs[:, -1] = y
-        try:
-            # one solve gives the gain and the NIS (as filterpy's update, Joseph form)
-            sol = np.linalg.solve(s_mat, rhs)
-        except np.linalg.LinAlgError:
+        # one Cholesky solve (S is symmetric positive definite; LAPACK directly, as the
+        # wrappers cost more than the solve at this size) gives the gain and the NIS, as
+        # filterpy's update does, in Joseph form
+        _, sol, info = dposv(s_mat, rhs)
+        if info != 0:
             x_new, p_new, nis = xa, p, math.inf  # no update; the NIS check re-initializes
         else:
             k = sol[:, :-1].T

@@ -29,6 +29,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from twin.estimate.filter import StepRecord
 from twin.units import RAD_S_PER_RPM
@@ -156,12 +157,14 @@ def _gain(r: StepRecord, nxt: StepRecord) -> np.ndarray:
     variance) carry no correction: the pseudo-inverse leaves them out."""
     fp = nxt.f @ r.p_post
     known = nxt.p_prior.diagonal() <= 0.0
-    try:
-        if not known.any():
-            return np.linalg.solve(nxt.p_prior, fp).T
-        idx = np.flatnonzero(~known)
-        g = np.zeros_like(r.p_post)
-        g[:, idx] = np.linalg.solve(nxt.p_prior[np.ix_(idx, idx)], fp[idx]).T
-    except np.linalg.LinAlgError:
-        return np.zeros_like(r.p_post)
+    if not known.any():
+        # P_k+1|k is symmetric positive definite: Cholesky, LAPACK directly (the wrappers
+        # cost more than the solve at this size)
+        _, sol, info = dposv(nxt.p_prior, fp)
+        return sol.T if info == 0 else np.zeros_like(r.p_post)
+    idx = np.flatnonzero(~known)
+    g = np.zeros_like(r.p_post)
+    _, sol, info = dposv(nxt.p_prior[np.ix_(idx, idx)], fp[idx])
+    if info == 0:
+        g[:, idx] = sol.T
     return g
