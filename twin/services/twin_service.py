@@ -152,7 +152,8 @@ class TwinService:
         )
         if worker:
             self._worker.start()
-        for topic in (SURFACE.name, DOWNHOLE.name):
+        streams = (SURFACE.name, DOWNHOLE.name) if self.config.use_downhole else (SURFACE.name,)
+        for topic in streams:
             self._subs.append(
                 self.session.declare_subscriber(key(self.rig_id, topic), self._callback(topic))
             )
