@@ -65,6 +65,7 @@ def test_router_restart_mid_stream_services_reconnect_and_report_the_gap(
         f"the restart ({resume_s + restarted - killed:.2f} s after the kill)"
     )
     assert replay.proc.wait(timeout=60) == 0, replay.output
+    log_ended = time.monotonic()
 
     # the twin said it was stale during the gap and counts what it missed from the sequence
     twin.wait_for("no surface input for .* publishing stale estimates", 5)
@@ -100,8 +101,10 @@ def test_router_restart_mid_stream_services_reconnect_and_report_the_gap(
     assert 0 < missing_in_file <= gaps
 
     # after the log's end no input comes: stale estimates, flagged, with a growing spread
+    # (those of this episode only, not the gap's)
     def stale() -> list[dict]:  # type: ignore[type-arg]
-        return [g.json() for g in lst.items("bit_state") if g.json().get("stale")]
+        items = lst.items("bit_state")
+        return [g.json() for g in items if g.recv_s > log_ended and g.json().get("stale")]
 
     lst.wait("stale estimates after the end", lambda: len(stale()) >= 4, 10)
     tail = stale()[-4:]
