@@ -189,114 +189,172 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     own processes, the replay here. Latency from the replay's publish of a surface sample
     to the receipt of its bit_state at 1x (surface only, so no stream holds the reorder
     window); the per-sample processing p99 is the service's own figure (its final health
-    report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample)."""
+    report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample).
+
+    The baseline, measured the same way in the same run: a relay process with the twin's
+    receive path (callback enqueues, a worker thread publishes) and no work, sending each
+    surface payload straight back. What the transport and the host's scheduling cost any
+    Zenoh service here, the relay's figures show; ``svc_1x_e2e_*_over_relay`` is the
+    twin's share."""
     import subprocess
     import sys
     import tempfile
-    import threading
     from pathlib import Path
 
-    from replay import codec
     from replay.mcaplog import read_log
-    from replay.player import ReplaySettings, replay_log
-    from replay.topics import HEALTH, key
     from replay.zenoh_io import ZenohSettings, open_session
-    from twin.services.twin_service import SERVICE, liveliness_key
+    from twin.services.twin_service import liveliness_key
     from twin.up import free_endpoint
 
-    def twin(*args: str) -> subprocess.Popen[bytes]:
+    def start(*args: str) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
-            [sys.executable, "-m", "twin", *args],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            [sys.executable, "-m", *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
 
     endpoint = free_endpoint()
     out: dict[str, Any] = {}
-    procs = [twin("router", "--listen", endpoint)]
+    procs = [start("twin", "router", "--listen", endpoint)]
     try:
         with tempfile.TemporaryDirectory() as d:
             log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
-        n_surface = log.counts()["surface"]
         session = _open_when_up(open_session, ZenohSettings("client", connect=(endpoint,)))
-        for rate, label in ((1.0, "1x"), (20.0, "20x")):
-            rig_id = f"bench-{label}"
-            got: dict[int, float] = {}
-            pub_times: dict[int, float] = {}
-            final: list[dict[str, Any]] = []
-            lock = threading.Lock()
-
-            def on_bit(sample: Any, got: dict[int, float] = got, lock: Any = lock) -> None:
-                t = time.perf_counter()
-                msg = codec.parse("bit_state", sample.payload.to_bytes())
-                with lock:
-                    got[msg.t_ns] = t  # type: ignore[union-attr]
-
-            # the publish time of each surface sample, through a matching subscriber on the
-            # publishing session (same process clock, no change to the player)
-            def on_surface(sample: Any, pub_times: dict[int, float] = pub_times) -> None:
-                msg = codec.parse("surface", sample.payload.to_bytes())
-                pub_times[msg.t_ns] = time.perf_counter()  # type: ignore[union-attr]
-
-            def on_health(sample: Any, final: list[dict[str, Any]] = final) -> None:
-                msg = codec.parse(HEALTH.name, sample.payload.to_bytes())
-                if isinstance(msg, codec.Message) and msg["status"] == "finished":
-                    final.append(dict(msg.fields))
-
-            subs = [
-                session.declare_subscriber(key(rig_id, "bit_state"), on_bit),
-                session.declare_subscriber(key(rig_id, "surface"), on_surface),
-                session.declare_subscriber(key(rig_id, HEALTH.name, SERVICE), on_health),
-            ]
-            svc = twin(
-                "run",
-                "--rig",
-                str(rig_path("field-5200m")),
-                "--model",
-                str(model_path("field-model1")),
-                "--rig-id",
-                rig_id,
-                "--connect",
-                endpoint,
-                "--no-downhole",
-            )
-            procs.append(svc)
-            _wait_alive(session, liveliness_key(rig_id))
-            replay_log(
-                log,
-                session,
-                ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=5.0),
-            )
-            deadline = time.monotonic() + 10
-            while time.monotonic() < deadline and len(got) < n_surface:
-                time.sleep(0.05)
-            svc.terminate()
-            svc.wait(timeout=30)
-            deadline = time.monotonic() + 5
-            while time.monotonic() < deadline and not final:
-                time.sleep(0.05)
-            for sub in subs:
-                sub.undeclare()
-            counters = final[0]["counters"] if final else {}
-            lat = [got[t] - pub_times[t] for t in got if t in pub_times]
-            out[f"svc_{label}_bit_states"] = len(got)
-            out[f"svc_{label}_surface_samples"] = n_surface
-            out[f"svc_{label}_dropped"] = int(counters.get("dropped_queue_full", 0))
-            if "processing_p99_us" in counters:
-                out[f"svc_{label}_processing_p99_ms"] = counters["processing_p99_us"] / 1e3
-            if lat:
-                out[f"svc_{label}_e2e_p50_ms"] = float(np.percentile(lat, 50) * 1e3)
-                out[f"svc_{label}_e2e_p99_ms"] = float(np.percentile(lat, 99) * 1e3)
-            out[f"svc_{label}_kept_up"] = bool(
-                final and len(got) == n_surface and out[f"svc_{label}_dropped"] == 0
-            )
+        runs = (("relay", "1x", 1.0), ("svc", "1x", 1.0), ("svc", "20x", 20.0))
+        for who, label, rate in runs:
+            rig_id = f"bench-{who}-{label}"
+            if who == "relay":
+                args = ("twin.bench", "relay", endpoint, rig_id)
+                alive = liveliness_key(rig_id, RELAY_SERVICE)
+            else:
+                args = ("twin", "run", "--rig", str(rig_path("field-5200m")), "--model")
+                args += (str(model_path("field-model1")), "--rig-id", rig_id)
+                args += ("--connect", endpoint, "--no-downhole")
+                alive = liveliness_key(rig_id)
+            procs.append(start(*args))
+            figures = _e2e_run(session, log, rig_id, rate, alive, procs[-1])
+            out.update({f"{who}_{label}_{k}": v for k, v in figures.items()})
         session.close()
     finally:
         for proc in procs:
             if proc.poll() is None:
                 proc.kill()
             proc.wait(timeout=10)
+    for q in ("p50", "p99"):
+        out[f"svc_1x_e2e_{q}_over_relay"] = (
+            out["svc_1x_e2e_" + q + "_ms"] / out[f"relay_1x_e2e_{q}_ms"]
+        )
     return out
+
+
+RELAY_SERVICE = "relay"
+
+
+def _e2e_run(
+    session: Any, log: Any, rig_id: str, rate: float, alive: str, proc: Any
+) -> dict[str, Any]:
+    """Replay the log's surface samples at ``rate`` to the service of ``proc`` and time
+    each one from its publish to the receipt of the answer carrying its ``t_ns``."""
+    import json
+    import threading
+
+    from replay import codec
+    from replay.player import ReplaySettings, replay_log
+    from replay.topics import HEALTH, key
+
+    got: dict[int, float] = {}
+    pub_times: dict[int, float] = {}
+    final: list[dict[str, Any]] = []
+    lock = threading.Lock()
+
+    def on_answer(sample: Any) -> None:
+        t = time.perf_counter()
+        t_ns = json.loads(sample.payload.to_bytes())["t_ns"]
+        with lock:
+            got[t_ns] = t
+
+    # the publish time of each surface sample, through a matching subscriber on the
+    # publishing session (same process clock, no change to the player)
+    def on_surface(sample: Any) -> None:
+        pub_times[json.loads(sample.payload.to_bytes())["t_ns"]] = time.perf_counter()
+
+    def on_health(sample: Any) -> None:
+        msg = codec.parse(HEALTH.name, sample.payload.to_bytes())
+        if isinstance(msg, codec.Message) and msg["status"] == "finished":
+            final.append(dict(msg.fields))
+
+    subs = [
+        session.declare_subscriber(key(rig_id, "bit_state"), on_answer),
+        session.declare_subscriber(key(rig_id, "surface"), on_surface),
+        session.declare_subscriber(key(rig_id, HEALTH.name, "twin"), on_health),
+    ]
+    _wait_alive(session, alive)
+    n_surface = log.counts()["surface"]
+    settings = ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=5.0)
+    replay_log(log, session, settings)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and len(got) < n_surface:
+        time.sleep(0.05)
+    proc.terminate()
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not final and alive.endswith("/twin"):
+        time.sleep(0.05)
+    for sub in subs:
+        sub.undeclare()
+    counters = final[0]["counters"] if final else {}
+    lat = np.array([got[t] - pub_times[t] for t in got if t in pub_times]) * 1e3
+    out: dict[str, Any] = {"answers": len(got), "surface_samples": n_surface}
+    if final:
+        out["dropped"] = int(counters.get("dropped_queue_full", 0))
+        out["processing_p99_ms"] = counters.get("processing_p99_us", 0) / 1e3
+        out["kept_up"] = len(got) == n_surface and out["dropped"] == 0
+    if len(lat):
+        out["e2e_p50_ms"] = float(np.percentile(lat, 50))
+        out["e2e_p99_ms"] = float(np.percentile(lat, 99))
+    return out
+
+
+def relay(endpoint: str, rig_id: str) -> None:
+    """The baseline service of ``bench_service``: the twin's receive path (a callback that
+    enqueues, a worker thread that publishes) with no work, answering each surface sample
+    with its own payload on ``bit_state``; until SIGTERM."""
+    import signal
+    import threading
+    from collections import deque
+
+    from replay.topics import alive_key, key
+    from replay.zenoh_io import ZenohSettings, open_session
+
+    session = open_session(ZenohSettings("client", connect=(endpoint,)))
+    pub = session.declare_publisher(key(rig_id, "bit_state"))
+    queue: deque[bytes] = deque()
+    cond = threading.Condition()
+    stop = threading.Event()
+
+    def on_surface(sample: Any) -> None:
+        payload = sample.payload.to_bytes()
+        with cond:
+            queue.append(payload)
+            cond.notify()
+
+    def work() -> None:
+        while not stop.is_set():
+            with cond:
+                if not queue:
+                    cond.wait(timeout=0.1)
+                payload = queue.popleft() if queue else None
+            if payload is not None:
+                pub.put(payload)
+
+    worker = threading.Thread(target=work, daemon=True)
+    worker.start()
+    sub = session.declare_subscriber(key(rig_id, "surface"), on_surface)
+    token = session.liveliness().declare_token(alive_key(rig_id, RELAY_SERVICE))
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop.wait()
+    token.undeclare()
+    sub.undeclare()
+    worker.join(timeout=5)
+    session.close()
 
 
 def _open_when_up(open_fn: Callable[[Any], Any], settings: Any, timeout_s: float = 20.0) -> Any:
@@ -377,3 +435,11 @@ def bench_alerts() -> dict[str, Any]:
         ),
         "alerts_formation_delay_s": fc[0]["t_raise_s"] - t_change if fc else None,
     }
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:2] != ["relay"] or len(sys.argv) != 4:
+        raise SystemExit("usage: python -m twin.bench relay ENDPOINT RIG_ID")
+    relay(sys.argv[2], sys.argv[3])
