@@ -11,9 +11,11 @@ smooths the oldest ``block`` records, each with at least ``lag`` steps of later 
 and emits the estimates at their surface samples. The gain G_k is computed once, when
 record k+1 arrives, so a pass is matrix products only; batching ``block`` records per
 pass keeps it at (lag + block) / block backward steps per grid step. A pass is not run
-at once but spread over the next ``block`` grid steps, a few backward steps each, so no
-single sample carries it (a live service's per-sample time stays flat). The estimates
-come out between ``lag`` and ``lag + 2 block`` steps late. A state known exactly in the
+at once but spread over the next ``block`` grid steps, a few backward steps each, and its
+estimates go out in time order over the next half block, a few each step, so no single
+sample carries a pass or its block of estimates (a live service's per-sample time stays
+flat). The estimates come out between ``lag`` and ``lag + 2.5 block`` steps late. A state
+known exactly in the
 prior (a held bit's speed when no bit-torque noise is set) is left out of the gain
 (pseudo-inverse).
 
@@ -58,6 +60,7 @@ class FixedLagSmoother:
         self._gains: deque[np.ndarray] = deque()
         self._before: tuple[np.ndarray, np.ndarray, StepRecord] | None = None
         self._pass: _Pass | None = None
+        self._out: _Emission | None = None  # a finished pass whose estimates go out
 
     def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
         out: list[SmoothedEstimate] = []
@@ -68,22 +71,26 @@ class FixedLagSmoother:
             if self._buf:
                 self._gains.append(_gain(self._buf[-1], r))
             self._buf.append(r)
+            if self._out is not None:
+                out += self._emit(self._out.per_step)
             if self._pass is None and len(self._buf) >= self.lag + self.block:
                 self._pass = _Pass(list(self._buf), list(self._gains), self.block)
             if self._pass is not None and self._pass.advance(self._pass.steps_per_push):
-                out += self._finish_pass()
+                self._finish_pass(max(1, self.block // 2))
         return out
 
     def flush(self) -> list[SmoothedEstimate]:
         """Smooth and emit everything buffered (end of the data)."""
-        out: list[SmoothedEstimate] = []
+        out = self._emit(None)
         if self._pass is not None:
             self._pass.advance(None)
-            out += self._finish_pass()
+            self._finish_pass(1)
+            out += self._emit(None)
         if self._buf:
             self._pass = _Pass(list(self._buf), list(self._gains), len(self._buf))
             self._pass.advance(None)
-            out += self._finish_pass()
+            self._finish_pass(1)
+            out += self._emit(None)
         return out
 
     def reset(self) -> None:
@@ -91,16 +98,33 @@ class FixedLagSmoother:
         self._gains.clear()
         self._before = None
         self._pass = None
+        self._out = None
 
-    def _finish_pass(self) -> list[SmoothedEstimate]:
+    def _finish_pass(self, spread_steps: int) -> None:
+        """The pass's records leave the buffer; their estimates go out over the next
+        ``spread_steps`` grid steps (all of them before the next pass can finish)."""
         pas = self._pass
-        assert pas is not None and pas.done
+        assert pas is not None and pas.done and self._out is None
         self._pass = None
-        out = []
-        for j in range(pas.count):
+        self._out = _Emission(pas, self._before, math.ceil(pas.count / spread_steps))
+        last = pas.count - 1
+        self._before = (pas.xs[last], pas.ps[last], pas.recs[last])
+        for _ in range(pas.count):
+            self._buf.popleft()
+            if self._gains:
+                self._gains.popleft()
+
+    def _emit(self, steps: int | None) -> list[SmoothedEstimate]:
+        """The estimates of the next ``steps`` records of the finished pass (all: None)."""
+        em = self._out
+        if em is None:
+            return []
+        pas, out = em.pas, []
+        stop = pas.count if steps is None else min(em.j + steps, pas.count)
+        for j in range(em.j, stop):
             r = pas.recs[j]
             if r.surface_t_ns:
-                prev = (pas.xs[j - 1], pas.ps[j - 1], pas.recs[j - 1]) if j > 0 else self._before
+                prev = (pas.xs[j - 1], pas.ps[j - 1], pas.recs[j - 1]) if j > 0 else em.before
                 tob, tob_var = r.tob_nm, 0.0
                 if prev is not None:
                     x_s, p_s, rec_prev = prev
@@ -113,13 +137,20 @@ class FixedLagSmoother:
                     out.append(
                         SmoothedEstimate(t_ns, w, w_std, tob, math.sqrt(max(tob_var, 0.0)), r.mode)
                     )
-        last = pas.count - 1
-        self._before = (pas.xs[last], pas.ps[last], pas.recs[last])
-        for _ in range(pas.count):
-            self._buf.popleft()
-            if self._gains:
-                self._gains.popleft()
+        em.j = stop
+        if stop == pas.count:
+            self._out = None
         return out
+
+
+@dataclass
+class _Emission:
+    """A finished pass handing out its estimates, ``per_step`` records per grid step."""
+
+    pas: _Pass
+    before: tuple[np.ndarray, np.ndarray, StepRecord] | None
+    per_step: int
+    j: int = 0  # next record to emit
 
 
 class _Pass:
