@@ -27,6 +27,9 @@ def run_router(
     try:
         where = ", ".join(settings.listen) or "the endpoints of " + str(settings.config_file)
         say(f"zenoh router {session.info.zid()} listening on {where}")
-        stop.wait()
+        # A signal taken by one of Zenoh's threads runs its Python handler only when the
+        # main thread next runs: it must not block for good.
+        while not stop.wait(0.2):
+            pass
     finally:
         session.close()

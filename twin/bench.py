@@ -350,7 +350,8 @@ def relay(endpoint: str, rig_id: str) -> None:
     sub = session.declare_subscriber(key(rig_id, "surface"), on_surface)
     token = session.liveliness().declare_token(alive_key(rig_id, RELAY_SERVICE))
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    stop.wait()
+    while not stop.wait(0.2):  # the handler runs once the main thread does (see the router)
+        pass
     token.undeclare()
     sub.undeclare()
     worker.join(timeout=5)
