@@ -10,8 +10,9 @@ close the file cleanly. A new file starts every ``rotate_s`` of recording (wall)
 The rig's metadata records (``drill/<rig-id>/meta/*``) arrive announced ahead of a replay's
 data, and are asked for whenever a file opens (a recorder that joins late, a rotated file);
 either way they go through the receive queue and into the open file when they arrive.
-Sequence numbers reveal lost samples; the replay's final health message (``replay.player``)
-also reveals a lost tail. While it runs the recorder holds the liveliness token
+Sequence numbers (``replay.sequence``, per key) reveal lost samples; the replay's final
+health message (``replay.player``) also reveals a lost tail. While it runs the recorder
+holds the liveliness token
 ``drill/<rig-id>/alive/recorder`` and publishes its counts on ``drill/<rig-id>/health/recorder``
 every ``health_every_s`` (received, lost and invalid per topic, files; not recorded itself, so
 a file opens with the first sample from the rig); ``tick`` is called from its loop (a
@@ -36,6 +37,7 @@ import zenoh
 from replay import LogError, ReplayError, codec
 from replay.mcaplog import LogWriter
 from replay.player import REPLAY_SERVICE
+from replay.sequence import SequenceTracker
 from replay.topics import HEALTH, alive_key, decode_seq, key, meta_key, rig_keys, topic_of_key
 from replay.zenoh_io import json_encoding
 
@@ -54,29 +56,6 @@ class RecordSettings:
     def __post_init__(self) -> None:
         if not self.rotate_s > 0:
             raise ReplayError(f"--rotate-s must be > 0, got {self.rotate_s!r}")
-
-
-@dataclass
-class _Sequence:
-    """Sequence accounting of one key within one publisher run (mutable, recorder-local)."""
-
-    first: int | None = None
-    last: int | None = None
-    gaps: int = 0
-    duplicates: int = 0
-    missed_start: int = 0
-
-    def see(self, seq: int) -> None:
-        if self.last is None or (seq == 0 and self.last is not None):
-            self.missed_start += seq if self.last is None else 0
-            self.first = self.last = seq
-        elif seq == self.last + 1:
-            self.last = seq
-        elif seq > self.last + 1:
-            self.gaps += seq - self.last - 1
-            self.last = seq
-        else:
-            self.duplicates += 1
 
 
 @dataclass(frozen=True)
@@ -150,9 +129,8 @@ class Recorder:
         self._last_metadata: dict[str, dict[str, str]] = {}
         self._received: Counter[str] = Counter()
         self._invalid: dict[str, Counter[str]] = {}
-        self._seq: dict[str, _Sequence] = {}
+        self._seq = SequenceTracker()  # per key
         self._tail_lost: Counter[str] = Counter()
-        self._unsequenced = 0
         self._foreign = 0
         self._started = time.monotonic()
         try:
@@ -258,10 +236,7 @@ class Recorder:
             log_time = s.recv_ns
             self._invalid.setdefault(t.name, Counter())[parsed.reason] += 1
         seq = decode_seq(s.attachment)
-        if seq is None:
-            self._unsequenced += 1
-        else:
-            self._seq.setdefault(s.key, _Sequence()).see(seq)
+        self._seq.see(s.key, seq)
         writer = self._writer_for(s.recv_ns)
         writer.write(t.name, log_time, s.payload, publish_time_ns=s.recv_ns, sequence=seq or 0)
         self._received[t.name] += 1
@@ -276,10 +251,10 @@ class Recorder:
     def _check_tail(self, finished: codec.Message) -> None:
         """Samples the replay says it sent beyond the last sequence number received."""
         last: dict[str, int | None] = {}
-        for k, st in self._seq.items():
+        for k in self._seq.streams():
             t = topic_of_key(self._s.rig_id, k)
             if t is not None and not t.per_service:
-                last[t.name] = st.last
+                last[t.name] = self._seq.last(k)
         for name, n in finished.get("counters", {}).items():
             topic_name = name.removeprefix("published_")
             seen = last.get(topic_name)
@@ -342,26 +317,26 @@ class Recorder:
 
     def _report(self) -> RecordReport:
         lost: Counter[str] = Counter()
-        gaps = missed = dups = 0
-        for k, st in self._seq.items():
+        total: Counter[str] = Counter()
+        for k in self._seq.streams():
             t = topic_of_key(self._s.rig_id, k)
-            name = t.name if t else k
-            lost[name] += st.gaps + st.missed_start
-            gaps += st.gaps
-            missed += st.missed_start
-            dups += st.duplicates
+            for name in ("missed", "missed_start", "reordered", "unsequenced"):
+                total[name] += self._seq.count(name, k)
+            lost[t.name if t else k] += self._seq.count("missed", k) + self._seq.count(
+                "missed_start", k
+            )
         lost.update(self._tail_lost)
         return RecordReport(
             files=tuple(self._files),
             received=dict(self._received),
             lost={t: n for t, n in lost.items()},
             invalid={t: dict(c) for t, c in self._invalid.items()},
-            duplicates=dups,
-            unsequenced=self._unsequenced,
+            duplicates=total["reordered"],
+            unsequenced=total["unsequenced"],
             foreign=self._foreign,
             details={
-                "sequence gaps": gaps,
-                "missed at start": missed,
+                "sequence gaps": total["missed"],
+                "missed at start": total["missed_start"],
                 "tail": sum(self._tail_lost.values()),
             },
         )

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from twin.services.scaffold import SequenceTracker, SystemdNotifier
+from twin.services.scaffold import SystemdNotifier
 
 WATCHDOG_USEC = 400_000  # a keep-alive every 0.2 s
 
@@ -99,16 +99,3 @@ def test_notifier_is_silent_without_socket_and_counts_an_unreachable_one(tmp_pat
         {"NOTIFY_SOCKET": name, "WATCHDOG_USEC": "5", "WATCHDOG_PID": "1"}
     )
     assert other.watchdog_every_s == 1.0
-
-
-def test_sequence_tracker_counts_gaps_reorders_and_restarts() -> None:
-    t = SequenceTracker()
-    for seq in (0, 1, 2, 5, 6, 4, 7, 0, 1, None):
-        t.see("surface", seq)
-    assert t.counts() == {
-        "gaps_surface": 1,
-        "missed_surface": 2,
-        "reordered_surface": 1,
-        "seq_restarts_surface": 1,
-        "unsequenced_surface": 1,
-    }

@@ -10,7 +10,7 @@ decoder refuses is counted by reason (``rejected_<reason>_<topic>``), an error i
 is counted and reported, and the service goes on. A stale ``bit_state`` (the twin saying it
 has no input, ``stale: true``) is counted (``stale_bit_state``) and not stepped: it carries
 no new information about the bit. Sequence numbers of the inputs (attachments) reveal
-samples lost on the way (``missed_<topic>``, ``twin.services.scaffold.SequenceTracker``), a
+samples lost on the way (``missed_<topic>``, ``replay.sequence.SequenceTracker``), a
 router restart for instance, after which the Zenoh client reconnects by itself. Under
 systemd the worker loop sends the watchdog keep-alive.
 """
@@ -29,12 +29,13 @@ from collections.abc import Callable, Sequence
 import zenoh
 
 from replay import codec
+from replay.sequence import SequenceTracker
 from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, decode_seq, key, meta_key
 from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
 from twin.alerts.node import NodeConfig, NodeState, step
 from twin.errors import TwinError
 from twin.rig import parse_rig
-from twin.services.scaffold import SequenceTracker, SystemdNotifier
+from twin.services.scaffold import SystemdNotifier
 from twin.services.twin_service import liveliness_key
 
 SERVICE = "alerts"

@@ -1,16 +1,11 @@
-"""What every long-lived service shares: systemd notification and sequence-gap accounting.
+"""What every long-lived service shares: systemd notification (the sequence-number
+accounting is the data plane's, ``replay.sequence``).
 
 systemd (``sd_notify(3)``): when ``NOTIFY_SOCKET`` is set, a service sends ``READY=1``
 once it serves, ``WATCHDOG=1`` from its worker loop (so a stuck worker misses the
 ``WatchdogSec`` deadline and systemd restarts it) and ``STOPPING=1`` when it shuts down.
 The protocol is one datagram ``NAME=VALUE`` per line on a unix datagram socket; a name
 starting with ``@`` is in the abstract namespace. Without ``NOTIFY_SOCKET`` nothing is sent.
-
-Sequence numbers (``replay.topics.decode_seq``, per key, first sample 0) reveal samples
-lost on the way: a jump forward of ``n`` counts ``n - 1`` as ``missed_<topic>`` and one
-``gaps_<topic>``; a number at or below the last one counts as ``reordered_<topic>``, except
-0, which is a restarted publisher (``seq_restarts_<topic>``); a sample without a number
-counts as ``unsequenced_<topic>``.
 """
 
 from __future__ import annotations
@@ -19,7 +14,6 @@ import os
 import socket
 import threading
 import time
-from collections import Counter
 from collections.abc import Mapping
 
 
@@ -76,32 +70,3 @@ class SystemdNotifier:
 
     def stopping(self) -> None:
         self.notify("STOPPING=1")
-
-
-class SequenceTracker:
-    """Per-topic sequence accounting (see module doc); thread-safe, counters only grow."""
-
-    def __init__(self) -> None:
-        self._last: dict[str, int] = {}
-        self._counts: Counter[str] = Counter()
-        self._lock = threading.Lock()
-
-    def see(self, topic: str, seq: int | None) -> None:
-        with self._lock:
-            if seq is None:
-                self._counts[f"unsequenced_{topic}"] += 1
-                return
-            last = self._last.get(topic)
-            if last is not None and seq > last + 1:
-                self._counts[f"gaps_{topic}"] += 1
-                self._counts[f"missed_{topic}"] += seq - last - 1
-            elif last is not None and seq == 0:
-                self._counts[f"seq_restarts_{topic}"] += 1
-            elif last is not None and seq <= last:
-                self._counts[f"reordered_{topic}"] += 1
-                return
-            self._last[topic] = seq
-
-    def counts(self) -> dict[str, int]:
-        with self._lock:
-            return dict(self._counts)

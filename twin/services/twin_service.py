@@ -13,7 +13,7 @@ on ``drill/R/meta/scenario`` when there is one.
 Faults. Zenoh clients reconnect to a restarted router by themselves and redeclare their
 subscribers, publishers and token; what was sent meanwhile is lost, and the replay's
 sequence numbers (attachments) reveal it: ``missed_<topic>``/``gaps_<topic>`` in health
-(``twin.services.scaffold.SequenceTracker``). When no surface sample has arrived for
+(``replay.sequence.SequenceTracker``). When no surface sample has arrived for
 ``max(STALE_AFTER_S, STALE_AFTER_PERIODS`` surface intervals) and none waits in the queue,
 the estimate is stale: every ``STALE_EVERY_S`` the worker publishes the last estimate
 flagged ``stale: true`` with its std growing (``twin.estimate.health.stale_bit_state_fields``)
@@ -42,6 +42,7 @@ import numpy as np
 import zenoh
 
 from replay import codec
+from replay.sequence import SequenceTracker
 from replay.topics import (
     BIT_STATE,
     BIT_STATE_SMOOTHED,
@@ -68,7 +69,7 @@ from twin.estimate.health import (
 from twin.estimate.offline import sensor_settings
 from twin.physics.model import load_model
 from twin.rig import LumpedChain
-from twin.services.scaffold import SequenceTracker, SystemdNotifier
+from twin.services.scaffold import SystemdNotifier
 
 SERVICE = "twin"
 HEALTH_PERIOD_S = 1.0
