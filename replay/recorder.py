@@ -197,6 +197,7 @@ class Recorder:
         for t, reasons in r.invalid.items():
             counters |= {f"invalid_{reason}_{t}": n for reason, n in reasons.items()}
         counters |= {"files": len(r.files), "duplicates": r.duplicates, "foreign": r.foreign}
+        counters["queue_len"] = self._queue.qsize()  # received, not yet written
         lost = sum(r.lost.values())
         fields: dict[str, object] = {
             "t_ns": time.time_ns(),

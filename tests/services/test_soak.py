@@ -65,7 +65,10 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     alerts = fleet.alerts(rig, endpoint)
     rec = fleet.record(rig, endpoint, tmp_path / "rec")
     services = {"twin": twin, "alerts": alerts, "record": rec}
-    lst = fleet.listen(endpoint, {**fleet.keys(rig), "surface": key(rig, "surface")})
+    recorder_health = key(rig, "health", service="recorder")
+    lst = fleet.listen(
+        endpoint, {**fleet.keys(rig), "surface": key(rig, "surface"), "record": recorder_health}
+    )
     replay = fleet.replay(log, rig, endpoint, rate)
 
     lst.wait("the first estimate", lambda: bool(lst.items("bit_state")), 30)
@@ -89,6 +92,7 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     twin_s = time.monotonic() - first_s
     health = [g.json() for g in lst.items("twin") if g.recv_s > first_s]
     rss1 = {n: rss_mb(s.proc.pid) for n, s in services.items()}
+    backlog = fleet.counters(lst.last_json("record")).get("queue_len")  # recorder, as rss1
     for n in ("twin", "alerts"):
         assert services[n].stop() == 0, services[n].output  # final health: published totals
     assert rec.stop() == 0, rec.output
@@ -114,7 +118,8 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     print(
         f"soak {duration_s:.0f} s of data at {rate}x: published {published}; recorded {recorded}; "
         f"lost {lost}; twin {final['twin']['counters']}; RSS start {rss0} MB, end {rss1} MB, "
-        f"max {rss_max} MB; end-to-end p99 first 10 % {p99_first * 1e3:.1f} ms, last 10 % "
+        f"max {rss_max} MB (recorder queue then {backlog}); end-to-end p99 first 10 % "
+        f"{p99_first * 1e3:.1f} ms, last 10 % "
         f"{p99_last * 1e3:.1f} ms over {len(lat)} estimates; twin processing p99 first "
         f"{proc_first * 1e3:.2f} ms, last {proc_last * 1e3:.2f} ms; twin took {twin_s:.1f} s "
         f"({(published['surface'] + published['downhole']) / twin_s:.0f} samples/s)"
