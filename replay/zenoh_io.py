@@ -106,15 +106,31 @@ def json_encoding(schema: str) -> zenoh.Encoding:
 
 @contextmanager
 def stop_on_signals() -> Iterator[threading.Event]:
-    """An event set by SIGTERM or SIGINT while the block runs (main thread only)."""
+    """An event set by SIGTERM or SIGINT while the block runs (main thread only).
+
+    The handler only notes the signal; a watcher thread sets the event. A handler that set
+    it itself could deadlock: signals come in bursts (a parent's death signals its
+    children once per exiting thread), and a second handler run, between two bytecodes of
+    the first, would wait for the event's lock the first one holds."""
     stop = threading.Event()
+    finished = threading.Event()
+    received: list[int] = []
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        stop.set()
+        received.append(signum)  # takes no lock
+
+    def watch() -> None:
+        while not finished.wait(0.05):
+            if received:
+                stop.set()
+                return
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
+    watcher = threading.Thread(target=watch, name="stop-on-signals", daemon=True)
+    watcher.start()
     try:
         yield stop
     finally:
+        finished.set()
         for s, h in previous.items():
             signal.signal(s, h)
