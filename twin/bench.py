@@ -203,7 +203,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
 
     from replay.mcaplog import read_log
     from replay.zenoh_io import ZenohSettings, open_session
-    from twin.services.twin_service import liveliness_key
+    from twin.services.twin_service import SERVICE as TWIN_SERVICE
     from twin.up import free_endpoint
 
     def start(*args: str) -> subprocess.Popen[bytes]:
@@ -223,14 +223,14 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
             rig_id = f"bench-{who}-{label}"
             if who == "relay":
                 args = ("twin.bench", "relay", endpoint, rig_id)
-                alive = liveliness_key(rig_id, RELAY_SERVICE)
+                service = RELAY_SERVICE
             else:
                 args = ("twin", "run", "--rig", str(rig_path("field-5200m")), "--model")
                 args += (str(model_path("field-model1")), "--rig-id", rig_id)
                 args += ("--connect", endpoint, "--no-downhole")
-                alive = liveliness_key(rig_id)
+                service = TWIN_SERVICE
             procs.append(start(*args))
-            figures = _e2e_run(session, log, rig_id, rate, alive, procs[-1])
+            figures = _e2e_run(session, log, rig_id, rate, service, procs[-1])
             out.update({f"{who}_{label}_{k}": v for k, v in figures.items()})
         session.close()
     finally:
@@ -249,16 +249,17 @@ RELAY_SERVICE = "relay"
 
 
 def _e2e_run(
-    session: Any, log: Any, rig_id: str, rate: float, alive: str, proc: Any
+    session: Any, log: Any, rig_id: str, rate: float, service: str, proc: Any
 ) -> dict[str, Any]:
-    """Replay the log's surface samples at ``rate`` to the service of ``proc`` and time
-    each one from its publish to the receipt of the answer carrying its ``t_ns``."""
+    """Replay the log's surface samples at ``rate`` to ``service`` (the process ``proc``)
+    and time each one from its publish to the receipt of the answer carrying its ``t_ns``;
+    the service's final health, when it reports one, gives its own counters."""
     import json
     import threading
 
     from replay import codec
     from replay.player import ReplaySettings, replay_log
-    from replay.topics import HEALTH, key
+    from replay.topics import HEALTH, alive_key, key
 
     got: dict[int, float] = {}
     pub_times: dict[int, float] = {}
@@ -284,9 +285,9 @@ def _e2e_run(
     subs = [
         session.declare_subscriber(key(rig_id, "bit_state"), on_answer),
         session.declare_subscriber(key(rig_id, "surface"), on_surface),
-        session.declare_subscriber(key(rig_id, HEALTH.name, "twin"), on_health),
+        session.declare_subscriber(key(rig_id, HEALTH.name, service), on_health),
     ]
-    _wait_alive(session, alive)
+    _wait_alive(session, alive_key(rig_id, service))
     n_surface = log.counts()["surface"]
     settings = ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=5.0)
     replay_log(log, session, settings)
@@ -296,7 +297,7 @@ def _e2e_run(
     proc.terminate()
     proc.wait(timeout=30)
     deadline = time.monotonic() + 5
-    while time.monotonic() < deadline and not final and alive.endswith("/twin"):
+    while time.monotonic() < deadline and not final and service != RELAY_SERVICE:
         time.sleep(0.05)
     for sub in subs:
         sub.undeclare()
@@ -317,18 +318,16 @@ def relay(endpoint: str, rig_id: str) -> None:
     """The baseline service of ``bench_service``: the twin's receive path (a callback that
     enqueues, a worker thread that publishes) with no work, answering each surface sample
     with its own payload on ``bit_state``; until SIGTERM."""
-    import signal
     import threading
     from collections import deque
 
     from replay.topics import alive_key, key
-    from replay.zenoh_io import ZenohSettings, open_session
+    from replay.zenoh_io import ZenohSettings, open_session, stop_on_signals
 
     session = open_session(ZenohSettings("client", connect=(endpoint,)))
     pub = session.declare_publisher(key(rig_id, "bit_state"))
     queue: deque[bytes] = deque()
     cond = threading.Condition()
-    stop = threading.Event()
 
     def on_surface(sample: Any) -> None:
         payload = sample.payload.to_bytes()
@@ -336,7 +335,7 @@ def relay(endpoint: str, rig_id: str) -> None:
             queue.append(payload)
             cond.notify()
 
-    def work() -> None:
+    def work(stop: threading.Event) -> None:
         while not stop.is_set():
             with cond:
                 if not queue:
@@ -345,13 +344,13 @@ def relay(endpoint: str, rig_id: str) -> None:
             if payload is not None:
                 pub.put(payload)
 
-    worker = threading.Thread(target=work, daemon=True)
-    worker.start()
-    sub = session.declare_subscriber(key(rig_id, "surface"), on_surface)
-    token = session.liveliness().declare_token(alive_key(rig_id, RELAY_SERVICE))
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    while not stop.wait(0.2):  # the handler runs once the main thread does (see the router)
-        pass
+    with stop_on_signals() as stop:
+        worker = threading.Thread(target=work, args=(stop,), daemon=True)
+        worker.start()
+        sub = session.declare_subscriber(key(rig_id, "surface"), on_surface)
+        token = session.liveliness().declare_token(alive_key(rig_id, RELAY_SERVICE))
+        while not stop.wait(0.2):  # the handler runs once the main thread does (see the router)
+            pass
     token.undeclare()
     sub.undeclare()
     worker.join(timeout=5)
