@@ -33,47 +33,75 @@ def field(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _score(path: Path, **cfg: object) -> tuple[dict, object]:
+def _score(path: Path, model: object = MODEL, **cfg: object) -> tuple[dict, object]:
     log = read_log(path)
-    run = run_log(log, MODEL, config_for_log(log, FilterConfig(**cfg)))  # type: ignore[arg-type]
+    run = run_log(log, model, config_for_log(log, FilterConfig(**cfg)))  # type: ignore[arg-type]
     return score(run, log), run
 
 
-def test_surface_only_predicts_through_the_delay(field: Path) -> None:
-    s, _ = _score(field, use_downhole=False)
+def _seeds(ci: int) -> list[object]:
+    """Seeds 1-3 of an acceptance run: ``ci`` runs in CI, the others are ``slow``."""
+    return [s if s == ci else pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3)]
+
+
+def _consistent(block: dict) -> bool:
+    return 0.85 <= block["coverage_2sigma"] <= 0.99
+
+
+# The issue's targets on 120 s logs in full stick-slip at 50 Hz surface, with the model
+# that generated the log (puc-lab: its surface stream has no WOB, the rig's 30 N is set).
+@pytest.mark.parametrize("seed", _seeds(1))
+@pytest.mark.parametrize(
+    "scenario,model,wob_n", [("field", "field-model1", None), ("puc-lab", "puc-lab-model", 30.0)]
+)
+def test_targets_surface_only_and_fused(
+    tmp_path: Path, scenario: str, model: str, wob_n: float | None, seed: int
+) -> None:
+    path = tmp_path / f"{scenario}-{seed}.mcap"
+    generate(GenerateSettings(scenario, duration_s=120.0, seed=seed, surface_hz=50.0), path)
+    m = load_model(model_path(model))
+    s, _ = _score(path, m, use_downhole=False, wob_default_n=wob_n)
     rt, sm = s["realtime"]["all"], s["smoothed"]["all"]
-    assert rt["bit_rpm_rmse_pct_of_srpm"] <= 10.0
-    assert sm["bit_rpm_rmse_pct_of_srpm"] < rt["bit_rpm_rmse_pct_of_srpm"]
-    for block in (rt, sm):
-        assert 0.85 <= block["coverage_2sigma"] <= 0.99
     assert set(s["realtime"]) == {"all", "surface-only"}
+    assert rt["bit_rpm_rmse_pct_of_srpm"] <= 10.0, rt
+    assert sm["bit_rpm_rmse_pct_of_srpm"] <= 4.0, sm
+    assert _consistent(rt) and _consistent(sm), (rt, sm)
+    fused, _ = _score(path, m, wob_default_n=wob_n)
+    assert fused["realtime"]["fused"]["bit_rpm_rmse_pct_of_srpm"] <= 2.0, fused["realtime"]
 
 
+@pytest.mark.parametrize("seed", _seeds(1))
 def test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back(
-    tmp_path: Path,
+    tmp_path: Path, seed: int
 ) -> None:
     # truth with Stribeck velocity weakening (the effect's defaults); the base model lacks it
     path = tmp_path / "stribeck.mcap"
     generate(
         GenerateSettings(
-            "field", duration_s=60.0, seed=4, surface_hz=50.0, effects=(("stribeck", {}),)
+            "field", duration_s=120.0, seed=seed, surface_hz=50.0, effects=(("stribeck", {}),)
         ),
         path,
     )
-    log = read_log(path)
-    assert "stribeck" in log.metadata["scenario"]["truth_model"]
-    cfg = config_for_log(log, FilterConfig(use_downhole=False))
+    assert "stribeck" in read_log(path).metadata["scenario"]["truth_model"]
     with_effect = replace(MODEL, name="with-stribeck").with_effect(build_effect("stribeck", {}))
-    base = score(run_log(log, MODEL, cfg), log)["realtime"]["all"]
-    fixed = score(run_log(log, with_effect, cfg), log)["realtime"]["all"]
-    assert base["bit_rpm_rmse_pct_of_srpm"] > 15.0
-    assert fixed["bit_rpm_rmse_pct_of_srpm"] < 10.0
-    assert 0.85 <= fixed["coverage_2sigma"] <= 0.99
+    base, _ = _score(path, MODEL, use_downhole=False)
+    fixed, _ = _score(path, with_effect, use_downhole=False)
+    for block in ("realtime", "smoothed"):
+        worse, better = base[block]["all"], fixed[block]["all"]
+        assert worse["bit_rpm_rmse_pct_of_srpm"] > better["bit_rpm_rmse_pct_of_srpm"] + 2.0
+    assert base["realtime"]["all"]["bit_rpm_rmse_pct_of_srpm"] > 15.0
+    assert fixed["realtime"]["all"]["bit_rpm_rmse_pct_of_srpm"] <= 10.0
+    assert _consistent(fixed["realtime"]["all"])
+    # the sharper breakaway excites the modes the 400 m lumping gets wrong: the smoothed
+    # target needs the finer 260 m lumping
+    fine, _ = _score(path, with_effect, use_downhole=False, element_length_m=260.0)
+    rt, sm = fine["realtime"]["all"], fine["smoothed"]["all"]
+    assert rt["bit_rpm_rmse_pct_of_srpm"] <= 10.0 and sm["bit_rpm_rmse_pct_of_srpm"] <= 4.0
+    assert _consistent(rt) and _consistent(sm), (rt, sm)
 
 
 def test_fused_with_downhole_and_outages_switch_without_jump(field: Path) -> None:
     s, run = _score(field)
-    assert s["realtime"]["fused"]["bit_rpm_rmse_pct_of_srpm"] <= 2.0
     assert 0.85 <= s["realtime"]["all"]["coverage_2sigma"] <= 0.99
     est = run.estimates
     modes = [e.mode for e in est]
@@ -148,14 +176,15 @@ def test_divergence_reinitializes_and_reports(field: Path) -> None:
     assert np.all(np.isfinite(est.state.p))
 
 
-def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", _seeds(2))
+def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path, seed: int) -> None:
     path = tmp_path / "wits.mcap"
-    generate(GenerateSettings("field", duration_s=120.0, seed=2, surface_hz=1.0), path)
+    generate(GenerateSettings("field", duration_s=120.0, seed=seed, surface_hz=1.0), path)
     s, run = _score(path, use_downhole=False)
     assert s["stick_slip_resolved"] is False
     assert not run.estimates[-1].resolved
-    # both stay consistent (seeds 1-3: real time 0.94, 0.96, 0.96, smoothed 0.95, 0.98,
-    # 0.97 over ~110 samples): neither claims to know where in its cycle the bit is
+    # both stay consistent (about 110 samples): neither claims to know where in its
+    # cycle the bit is
     for block in (s["realtime"]["all"], s["smoothed"]["all"]):
         assert 0.85 <= block["coverage_2sigma"] <= 0.99
 

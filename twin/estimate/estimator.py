@@ -28,7 +28,8 @@ class Step:
 
 def build_filter(chain: LumpedChain, model: Model, config: FilterConfig) -> Filter:
     coarse = coarse_chain(chain, config.element_length_m)
-    return Filter(ProcessModel(coarse, model, config.dt_s), config)
+    lumped = coarse.n_elements < chain.n_elements
+    return Filter(ProcessModel(coarse, model, config.dt_s), config, lumped)
 
 
 class Estimator:

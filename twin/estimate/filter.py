@@ -79,10 +79,12 @@ class FilterConfig:
     q_offset: float = 0.005  # random walk of the torque offset per sqrt(s), of T_ref
     p0_scale: float = 0.3
     p0_offset: float = 0.05
-    # modelling error of every torque channel, of T_ref: the coarse lumping gets the
-    # higher modes of the string wrong (at 400 m the 4th to 6th are 2-7 % low), which the
-    # sharp torque waves of a breakaway excite
-    model_error: float = 0.15
+    # modelling error of every torque channel, of T_ref: what the law and effects get
+    # wrong, and on top of it (root sum of squares) what a lumping coarser than the rig's
+    # adds: at 400 m the 4th to 6th modes of the string are 2-7 % low, which the sharp
+    # torque waves of a breakaway excite
+    model_error: float = 0.1
+    lumping_error: float = 0.11
     model_error_speed: float = 0.005  # of the reference speed
     # The coarse bottom element lumps far more inertia at the bit than the sub has below
     # it, so the model's downhole torque differs from the sub's by about J alpha.
@@ -233,7 +235,8 @@ _STATE_FIELDS = frozenset(f.name for f in fields(FilterState))
 class Filter:
     """The filter of one model on one rig: settings and process model, no mutable state."""
 
-    def __init__(self, process: ProcessModel, config: FilterConfig) -> None:
+    def __init__(self, process: ProcessModel, config: FilterConfig, lumped: bool = False) -> None:
+        """``lumped``: the process model's chain is coarser than the rig's."""
         self.process = process
         self.config = config
         self.n = process.n
@@ -261,7 +264,7 @@ class Filter:
                 elif channel == "downhole_torque":
                     model = (c.model_error_downhole_torque, False)
                 else:
-                    model = (c.model_error, False)
+                    model = (math.hypot(c.model_error, c.lumping_error * lumped), False)
                 self._noise[stream, channel] = (sensor**2, *model)
 
     # ----------------------------------------------------------------- messages
