@@ -190,6 +190,10 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     to the receipt of its bit_state at 1x (surface only, so no stream holds the reorder
     window); the per-sample processing p99 is the service's own figure (its final health
     report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample).
+    ``svc_fused_1x_*``: the same with the downhole stream, whose samples reach the twin a
+    clock offset (0.35 s in the field log) after the surface samples of the same time;
+    each surface sample waits for them in the reorder window, so its latency is that
+    offset, not processing.
 
     The baseline, measured the same way in the same run: a relay process with the twin's
     receive path (callback enqueues, a worker thread publishes) and no work, sending each
@@ -218,7 +222,13 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
         with tempfile.TemporaryDirectory() as d:
             log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
         session = _open_when_up(open_session, ZenohSettings("client", connect=(endpoint,)))
-        runs = (("relay", "1x", 1.0), ("svc", "1x", 1.0), ("svc", "20x", 20.0))
+        runs = (
+            ("relay", "1x", 1.0),
+            ("svc", "1x", 1.0),
+            ("svc", "20x", 20.0),
+            ("svc_fused", "1x", 1.0),
+            ("svc_fused", "20x", 20.0),
+        )
         for who, label, rate in runs:
             rig_id = f"bench-{who}-{label}"
             if who == "relay":
@@ -227,7 +237,8 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
             else:
                 args = ("twin", "run", "--rig", str(rig_path("field-5200m")), "--model")
                 args += (str(model_path("field-model1")), "--rig-id", rig_id)
-                args += ("--connect", endpoint, "--no-downhole")
+                args += ("--connect", endpoint)
+                args += () if who == "svc_fused" else ("--no-downhole",)
                 service = TWIN_SERVICE
             procs.append(start(*args))
             figures = _e2e_run(session, log, rig_id, rate, service, procs[-1])
