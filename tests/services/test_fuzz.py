@@ -311,6 +311,10 @@ def test_services_alive_and_counting_after_a_drawn_batch_through_the_router(
     alerts = fleet.alerts(rig, zenoh_router)
     rec = fleet.record(rig, zenoh_router, tmp_path / "rec")
     lst = fleet.listen(zenoh_router, fleet.keys(rig))
+    # a service's health comes through the router after its subscriber declarations (one
+    # link, in order): from then on the router routes the batch to it, first sample too
+    lst.wait("health of the twin", lambda: bool(lst.items("twin")), 20)
+    lst.wait("health of the alert node", lambda: bool(lst.items("alerts")), 20)
     sent: list[tuple[str, str]] = []
 
     @settings(max_examples=1, deadline=None, database=None)
