@@ -136,9 +136,13 @@ def _counts_text(counts: Mapping[str, int]) -> str:
 class LogWriter:
     """Writes an MCAP log; registers a topic's schema and channel on its first message.
 
-    ``max_chunk_s`` closes a chunk once it spans that much data time (and ``flush_idle``
-    closes it after that much wall time), so a writer killed without warning loses at most
-    the open chunk; every closed chunk is handed to the operating system at once.
+    ``max_chunk_s`` closes a chunk once the newest data time has advanced that much since
+    the chunk opened (and ``flush_idle`` closes it after that much wall time), so a writer
+    killed without warning loses at most the open chunk; every closed chunk is handed to the
+    operating system at once. Messages stamped behind the newest (a smoothed estimate
+    published seconds late) go into the open chunk: measured against each other, the two
+    clocks would close a chunk at nearly every message, and every chunk's index stays in
+    memory until the summary is written.
     """
 
     def __init__(
@@ -159,7 +163,8 @@ class LogWriter:
         self._schemas = dict(schemas_by_topic or {})
         self._channels: dict[str, int] = {}
         self._max_chunk_ns = None if max_chunk_s is None else int(max_chunk_s * 1e9)
-        self._chunk_first_ns: int | None = None
+        self._chunk_start_ns: int | None = None  # the newest data time when it opened
+        self._newest_ns: int | None = None
         self._chunk_opened_s = 0.0
         self.counts: Counter[str] = Counter()
         self._closed = False
@@ -198,8 +203,8 @@ class LogWriter:
         publish_time_ns: int | None = None,
         sequence: int = 0,
     ) -> None:
-        first, span = self._chunk_first_ns, self._max_chunk_ns
-        if span is not None and first is not None and abs(log_time_ns - first) >= span:
+        start, span = self._chunk_start_ns, self._max_chunk_ns
+        if span is not None and start is not None and log_time_ns - start >= span:
             self.flush()
         self._writer.add_message(
             self._channel(topic),
@@ -208,8 +213,10 @@ class LogWriter:
             publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
             sequence=sequence & 0xFFFFFFFF,
         )
-        if self._chunk_first_ns is None:
-            self._chunk_first_ns = log_time_ns
+        if self._newest_ns is None or log_time_ns > self._newest_ns:
+            self._newest_ns = log_time_ns
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = self._newest_ns
             self._chunk_opened_s = time.monotonic()
         self.counts[topic] += 1
 
@@ -220,12 +227,12 @@ class LogWriter:
     def flush(self) -> None:
         """Close the open chunk and hand everything written to the operating system."""
         self._writer.flush()
-        self._chunk_first_ns = None
+        self._chunk_start_ns = None
 
     def flush_idle(self, max_age_s: float) -> None:
         """Close the open chunk if it has been open for ``max_age_s`` of wall time."""
         if (
-            self._chunk_first_ns is not None
+            self._chunk_start_ns is not None
             and time.monotonic() - self._chunk_opened_s >= max_age_s
         ):
             self.flush()
