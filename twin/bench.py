@@ -190,7 +190,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     to the receipt of its bit_state at 1x (surface only, so no stream holds the reorder
     window); the per-sample processing p99 is the service's own figure (its final health
     report); and whether it keeps up at 20x (nothing dropped, a bit_state per sample).
-    ``svc_fused_1x_*``: the same with the downhole stream, whose samples reach the twin a
+    ``svc_fused_*``: the same with the downhole stream, whose samples reach the twin a
     clock offset (0.35 s in the field log) after the surface samples of the same time;
     each surface sample waits for them in the reorder window, so its latency is that
     offset, not processing.
