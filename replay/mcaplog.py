@@ -136,13 +136,14 @@ def _counts_text(counts: Mapping[str, int]) -> str:
 class LogWriter:
     """Writes an MCAP log; registers a topic's schema and channel on its first message.
 
-    ``max_chunk_s`` closes a chunk once the newest data time has advanced that much since
-    the chunk opened (and ``flush_idle`` closes it after that much wall time), so a writer
-    killed without warning loses at most the open chunk; every closed chunk is handed to the
-    operating system at once. Messages stamped behind the newest (a smoothed estimate
-    published seconds late) go into the open chunk: measured against each other, the two
-    clocks would close a chunk at nearly every message, and every chunk's index stays in
-    memory until the summary is written.
+    ``max_chunk_s`` closes a chunk once one topic's data time has advanced that much since
+    its first message in the chunk (and ``flush_idle`` closes it after that much wall
+    time), so a writer killed without warning loses at most the open chunk; every closed
+    chunk is handed to the operating system at once. Each topic is measured against itself:
+    topics run on clocks of their own (a smoothed estimate is published seconds after its
+    time, health carries the wall clock beside a replayed log's), and measured against each
+    other they would close a chunk at nearly every message, while every chunk's index stays
+    in memory until the summary is written.
     """
 
     def __init__(
@@ -163,8 +164,7 @@ class LogWriter:
         self._schemas = dict(schemas_by_topic or {})
         self._channels: dict[str, int] = {}
         self._max_chunk_ns = None if max_chunk_s is None else int(max_chunk_s * 1e9)
-        self._chunk_start_ns: int | None = None  # the newest data time when it opened
-        self._newest_ns: int | None = None
+        self._chunk_start_ns: dict[str, int] = {}  # per topic, its first time in the chunk
         self._chunk_opened_s = 0.0
         self.counts: Counter[str] = Counter()
         self._closed = False
@@ -203,7 +203,7 @@ class LogWriter:
         publish_time_ns: int | None = None,
         sequence: int = 0,
     ) -> None:
-        start, span = self._chunk_start_ns, self._max_chunk_ns
+        start, span = self._chunk_start_ns.get(topic), self._max_chunk_ns
         if span is not None and start is not None and log_time_ns - start >= span:
             self.flush()
         self._writer.add_message(
@@ -213,11 +213,9 @@ class LogWriter:
             publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
             sequence=sequence & 0xFFFFFFFF,
         )
-        if self._newest_ns is None or log_time_ns > self._newest_ns:
-            self._newest_ns = log_time_ns
-        if self._chunk_start_ns is None:
-            self._chunk_start_ns = self._newest_ns
+        if not self._chunk_start_ns:
             self._chunk_opened_s = time.monotonic()
+        self._chunk_start_ns.setdefault(topic, log_time_ns)
         self.counts[topic] += 1
 
     def write_fields(self, topic: str, fields: Mapping[str, Any]) -> None:
@@ -227,14 +225,11 @@ class LogWriter:
     def flush(self) -> None:
         """Close the open chunk and hand everything written to the operating system."""
         self._writer.flush()
-        self._chunk_start_ns = None
+        self._chunk_start_ns = {}
 
     def flush_idle(self, max_age_s: float) -> None:
         """Close the open chunk if it has been open for ``max_age_s`` of wall time."""
-        if (
-            self._chunk_start_ns is not None
-            and time.monotonic() - self._chunk_opened_s >= max_age_s
-        ):
+        if self._chunk_start_ns and time.monotonic() - self._chunk_opened_s >= max_age_s:
             self.flush()
 
     def close(self) -> None:

@@ -88,21 +88,26 @@ def test_chunks_span_at_most_the_configured_data_time(tmp_path: Path) -> None:
     assert max(spans) < 1.0
 
 
-def test_late_stamped_messages_share_the_open_chunk(tmp_path: Path) -> None:
-    # a smoothed estimate is published seconds after its time, between current samples
-    path = tmp_path / "late.mcap"
+def test_topics_on_their_own_clocks_share_the_open_chunk(tmp_path: Path) -> None:
+    # a smoothed estimate is published seconds after its time, between current samples,
+    # and health carries the wall clock (years after a replayed log's time)
+    path = tmp_path / "clocks.mcap"
     payload = b'{"t_ns": 0}'
+    wall = T0 + 3 * 365 * 86400 * 10**9
     with LogWriter(path, max_chunk_s=1.0) as w:
         for i in range(1000):  # 10 s of data at 100 Hz
             t = T0 + i * 10_000_000
             w.write("surface", t, payload)
             w.write("bit_state_smoothed", t - 4_000_000_000, payload)
+            if i % 100 == 0:
+                w.write("health", wall + i * 1_000_000, payload)
     log = read_log(path)
-    assert log.complete and log.counts() == {"surface": 1000, "bit_state_smoothed": 1000}
+    assert log.complete
+    assert log.counts() == {"surface": 1000, "bit_state_smoothed": 1000, "health": 10}
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
-    # chunks close as the newest data time advances, not at every late message
+    # a chunk closes as one topic's own time advances 1 s: about 1 s of data a chunk
     assert 10 <= len(summary.chunk_indexes) <= 11
 
 
