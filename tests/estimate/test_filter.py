@@ -102,7 +102,7 @@ def test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back(
 
 def test_fused_with_downhole_and_outages_switch_without_jump(field: Path) -> None:
     s, run = _score(field)
-    assert 0.85 <= s["realtime"]["all"]["coverage_2sigma"] <= 0.99
+    assert _consistent(s["realtime"]["all"]), s["realtime"]["all"]
     est = run.estimates
     modes = [e.mode for e in est]
     assert "surface-only" in modes and "fused" in modes  # the log has downhole outages
@@ -186,7 +186,7 @@ def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path, s
     # both stay consistent (about 110 samples): neither claims to know where in its
     # cycle the bit is
     for block in (s["realtime"]["all"], s["smoothed"]["all"]):
-        assert 0.85 <= block["coverage_2sigma"] <= 0.99
+        assert _consistent(block), block
 
 
 def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:
