@@ -62,7 +62,7 @@ def ctx(
 
 
 def mirror(c: BitContext) -> BitContext:
-    return dataclasses.replace(c, omega_rad_s=-c.omega_rad_s, alpha_rad_s2=-c.alpha_rad_s2)
+    return c._replace(omega_rad_s=-c.omega_rad_s, alpha_rad_s2=-c.alpha_rad_s2)
 
 
 def neg(z: State) -> State:
@@ -121,7 +121,7 @@ def test_law_torque_is_bounded(name: str) -> None:
     law = LAWS.get(name)()
     for c in [*grid(), *(ctx(w, 0.0, 2e5) for w in (1e2, 1e3, 1e4))]:
         z = reached_state(law, c)
-        unloaded = dataclasses.replace(c, wob_n=0.0)
+        unloaded = c._replace(wob_n=0.0)
         ceiling = MU_CEILING * c.wob_n * c.radius_m
         tk = law.kinetic_torque_nm(c, c.omega_rad_s, z)
         ts = law.static_torque_nm(c, z)
@@ -165,7 +165,7 @@ def test_law_scales_with_wob(name: str) -> None:
         w = c.omega_rad_s
 
         def torques(wob: float, zz: State, c: BitContext = c, w: float = w) -> np.ndarray:
-            cc = dataclasses.replace(c, wob_n=wob)
+            cc = c._replace(wob_n=wob)
             return np.array([law.kinetic_torque_nm(cc, w, zz), law.static_torque_nm(cc, zz)])
 
         base = torques(c.wob_n, z)
@@ -178,7 +178,7 @@ def test_law_scales_with_wob(name: str) -> None:
                 kz = tuple(k * v for v in z)
                 assert np.allclose(torques(k * c.wob_n, kz), k * base, rtol=1e-9, atol=1e-12), c
                 if law.state_size:
-                    big = dataclasses.replace(c, wob_n=k * c.wob_n)
+                    big = c._replace(wob_n=k * c.wob_n)
                     ahead = np.array(law.advance(big, 0.5 * w, kz, 2e-3))
                     ref = k * np.array(law.advance(c, 0.5 * w, z, 2e-3))
                     assert np.allclose(ahead, ref, rtol=1e-9, atol=1e-12), c

@@ -48,7 +48,7 @@ class MeasuredAngle(EffectBase):
         return bool(self.inner.overrides(hook))
 
     def _ctx(self, ctx: BitContext) -> BitContext:
-        return dataclasses.replace(ctx, phi_rad=float(np.interp(ctx.t_s, self.t_s, self.phi_rad)))
+        return ctx._replace(phi_rad=float(np.interp(ctx.t_s, self.t_s, self.phi_rad)))
 
     def wob_n(self, ctx: BitContext, z: State) -> float:
         return float(self.inner.wob_n(self._ctx(ctx), z))

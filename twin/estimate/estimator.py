@@ -90,6 +90,6 @@ class Estimator:
         rest = new.process.stepper.rest_state()
         z_eff = list(rest.z_eff)
         z_eff[-1] = s.aux.z_eff[-1]
-        aux = replace(s.aux, z_law=rest.z_law, z_eff=tuple(z_eff))
+        aux = s.aux._replace(z_law=rest.z_law, z_eff=tuple(z_eff))
         self.state = replace(s, aux=aux)
         return True

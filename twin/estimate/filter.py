@@ -233,7 +233,8 @@ _STATE_FIELDS = frozenset(f.name for f in fields(FilterState))
 
 
 class Filter:
-    """The filter of one model on one rig: settings and process model, no mutable state."""
+    """The filter of one model on one rig: settings and process model, no mutable state
+    (beside a cache of constants derived from them)."""
 
     def __init__(self, process: ProcessModel, config: FilterConfig, lumped: bool = False) -> None:
         """``lumped``: the process model's chain is coarser than the rig's."""
@@ -266,6 +267,7 @@ class Filter:
                 else:
                     model = (math.hypot(c.model_error, c.lumping_error * lumped), False)
                 self._noise[stream, channel] = (sensor**2, *model)
+        self._measured_cache: dict[tuple[str, tuple[str, ...]], tuple[np.ndarray, ...]] = {}
 
     # ----------------------------------------------------------------- messages
 
@@ -576,11 +578,10 @@ class Filter:
             state = state.evolve(bit_spread=spread)
         if not names:
             return state.evolve(acc=acc), 0.0, 0
-        rows = np.array([proc.index[c] for c in names])
-        h = proc.h_all[rows]
+        rows, h, hu, sensor_var, of_speed, of_torque = self._measured(s.stream, tuple(names))
         z = np.array([s.values[c] for c in names])
         xa, p = state.xa, state.p
-        r_diag = np.array([self._noise_var(state, s.stream, c) for c in names])
+        r_diag = sensor_var + (of_speed * state.w_ref_rad_s + of_torque * state.t_ref_nm) ** 2
         if count and mean is not None:
             # box-averaged channels: innovation against the mean along the trajectory since
             # the stream's last sample, and its spread added to the noise
@@ -588,7 +589,7 @@ class Filter:
             var = sq[rows] / count - pred**2
             r_diag += np.maximum(var, 0.0)
         else:
-            pred = h @ xa + proc.hu_all[rows] * state.u  # type: ignore[operator]
+            pred = h @ xa + hu * state.u  # type: ignore[operator]
         y = z - pred
         ph = p @ h.T  # type: ignore[operator]
         s_mat = h @ ph
@@ -628,6 +629,26 @@ class Filter:
             w = 0.0
         a = aux
         return xa, StepState(a.x, w, a.alpha_rad_s2, a.phi_bit_rad, stuck, a.z_law, a.z_eff)
+
+    def _measured(self, stream: str, names: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+        """For a set of channels of a stream: their rows in the channel maps, h_x, h_u,
+        sensor variances and modelling-error fractions of the reference speed and torque
+        (built once per set, as every update of the stream asks for the same)."""
+        found = self._measured_cache.get((stream, names))
+        if found is None:
+            proc = self.process
+            rows = np.array([proc.index[c] for c in names])
+            noise = [self._noise[stream, c] for c in names]
+            found = (
+                rows,
+                proc.h_all[rows],
+                proc.hu_all[rows],
+                np.array([v for v, _, _ in noise]),
+                np.array([f if speed else 0.0 for _, f, speed in noise]),
+                np.array([0.0 if speed else f for _, f, speed in noise]),
+            )
+            self._measured_cache[stream, names] = found
+        return found
 
     def _noise_var(self, state: FilterState, stream: str, channel: str) -> float:
         sensor_var, fraction, of_speed = self._noise[stream, channel]

@@ -18,9 +18,9 @@ torque of the step depends on the state only through the free bit-speed predicti
          [0, 1, 0], [0, 0, 1]],
 
 with the four partial derivatives taken by one-sided finite differences over the Stepper
-(four extra bit-torque evaluations, ``Stepper.bit_torque``, per slipping step; only the
-w_free one needs its own free prediction, as w0, s and b leave it unchanged; torques of
-distributed effects are held in the Jacobian). A held bit's torque is the hold torque
+(four extra bit-torque evaluations, ``Stepper.bit_torque``, per slipping step, none of
+them a free prediction: w_free is perturbed directly, and w0, s and b leave it unchanged;
+torques of distributed effects are held in the Jacobian). A held bit's torque is the hold torque
 w_free / b, so a step that ends in stick has dT/dw_free = 1/b and no other dependence (no
 extra evaluations).
 
@@ -115,7 +115,6 @@ class ProcessModel:
         disc = self.stepper.disc
         self._ad_bit = disc.ad[lin.bit_index].copy()
         self._g_tob = disc.g_tob.copy()
-        self._h_wfree = 1.0 / float(disc.ad[lin.bit_index, lin.bit_index])
         self._hold_slope = -1.0 / float(disc.g_tob[lin.bit_index])  # dT_hold / dw_free
         # F's linear part (module doc), the bit-torque terms added per step
         self._f_linear = np.eye(self.n)
@@ -208,10 +207,7 @@ class ProcessModel:
         else:
             # w0, s and b leave the free prediction as it is: only the bit torque is redone
             hw = 1e-6 * max(1.0, abs(s.omega_bit_rad_s))
-            x_pert = s.x.copy()
-            x_pert[ib] += hw * self._h_wfree
-            w_free_pert = float(stepper.free_prediction(_with_x(s, x_pert), t_s, u0, u1)[ib])
-            d_wfree = (stepper.bit_torque(s, w_free_pert, t_s, wob_n)[0] - t_base) / hw
+            d_wfree = (stepper.bit_torque(s, w_free + hw, t_s, wob_n)[0] - t_base) / hw
             w_pert = _with_omega(s, s.omega_bit_rad_s + hw)
             d_w0 = (stepper.bit_torque(w_pert, w_free, t_s, wob_n)[0] - t_base) / hw
             hs = 1e-6
@@ -252,10 +248,6 @@ class ProcessModel:
 
 
 # Stepper states differing in one field, built directly (the Jacobian's hot path).
-def _with_x(s: StepState, x: np.ndarray) -> StepState:
-    return StepState(x, s.omega_bit_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
-
-
 def _with_omega(s: StepState, omega_rad_s: float) -> StepState:
     return StepState(s.x, omega_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
 

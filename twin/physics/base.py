@@ -17,8 +17,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -28,9 +27,9 @@ from twin.registry import Registry
 State = tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class BitContext:
-    """What the bit sees at the start of a step."""
+class BitContext(NamedTuple):
+    """What the bit sees at the start of a step (a named tuple: the simulator builds
+    several a step, and a tuple is built in a tenth of a frozen dataclass's time)."""
 
     t_s: float
     omega_rad_s: float  # bit speed

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -182,9 +183,9 @@ class _Bit:
         return tk
 
 
-@dataclass(frozen=True, slots=True)
-class StepState:
-    """Everything that evolves in a run, explicit: linear state and bit/effect memory."""
+class StepState(NamedTuple):
+    """Everything that evolves in a run, explicit: linear state and bit/effect memory
+    (a named tuple, as ``BitContext``: several are built a step)."""
 
     x: np.ndarray  # linear state (dynamic node speeds, element twists, PI integral)
     omega_bit_rad_s: float
@@ -195,8 +196,7 @@ class StepState:
     z_eff: tuple[State, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class StepOutput:
+class StepOutput(NamedTuple):
     tob_nm: float  # bit torque held over the step
     wob_n: float  # WOB the bit saw (after effects)
 
