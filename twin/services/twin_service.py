@@ -79,6 +79,7 @@ STALE_AFTER_S = 1.0  # never stale sooner: a loaded host may pause a stream this
 STALE_AFTER_PERIODS = 10  # surface sample intervals without input
 STALE_EVERY_S = 0.5
 SPREAD_WINDOW = 500  # recent estimates whose spread a stale estimate grows towards
+BATCH = 32  # messages the worker takes from the queues at a time
 
 
 def liveliness_key(rig_id: str, service: str = SERVICE) -> str:
@@ -205,27 +206,32 @@ class TwinService:
     def _queued(self) -> int:
         return sum(len(q) for q in self._queues.values())
 
-    def _pop(self) -> tuple[codec.Message, float] | None:
-        """The queued message with the earliest time stamp, the order of a log (the
-        filter's reorder window takes up the downhole clock's offset, as offline); the
-        caller holds ``_cond``."""
-        heads = [q for q in self._queues.values() if q]
-        if not heads:
-            return None
-        return min(heads, key=lambda q: q[0][0].t_ns).popleft()
+    def _pop(self, limit: int) -> list[tuple[codec.Message, float]]:
+        """Up to ``limit`` queued messages, earliest time stamp first, the order of a log
+        (the filter's reorder window takes up the downhole clock's offset, as offline);
+        the caller holds ``_cond``."""
+        out = []
+        surface, downhole = self._queues[SURFACE.name], self._queues[DOWNHOLE.name]
+        while len(out) < limit and (surface or downhole):
+            take_surface = not downhole or (surface and surface[0][0].t_ns <= downhole[0][0].t_ns)
+            out.append((surface if take_surface else downhole).popleft())
+        return out
 
     def process_pending(self) -> int:
         """Process what is queued, in the calling thread; how many messages."""
         n = 0
         while True:
             with self._cond:
-                item = self._pop()
-            if item is None:
+                batch = self._pop(BATCH)
+            if not batch:
                 return n
-            msg, received = item
+            self._process_batch(batch)
+            n += len(batch)
+
+    def _process_batch(self, batch: list[tuple[codec.Message, float]]) -> None:
+        for msg, received in batch:
             self._lag_s = time.monotonic() - received
             self._process(msg)
-            n += 1
 
     # ------------------------------------------------------------ worker
 
@@ -236,18 +242,17 @@ class TwinService:
             with self._cond:
                 if not self._queued():
                     self._cond.wait(timeout=0.1)
-                item = self._pop()
+                batch = self._pop(BATCH)
+            self._process_batch(batch)
+            # housekeeping once a batch: a backlog is worked off in batches of BATCH
             now = time.monotonic()
             self.notifier.watchdog()
             if now >= next_watch:
                 next_watch = now + WATCH_PERIOD_S
                 self._maybe_reload()
-            if item is not None:
-                self._lag_s = now - item[1]
-                self._process(item[0])
-            self._maybe_stale(time.monotonic())
-            if time.monotonic() >= next_health:
-                next_health = time.monotonic() + HEALTH_PERIOD_S
+            self._maybe_stale(now)
+            if now >= next_health:
+                next_health = now + HEALTH_PERIOD_S
                 self._publish_health()
 
     def _process(self, msg: codec.Message) -> None:
@@ -273,10 +278,12 @@ class TwinService:
 
     def _put(self, topic: str, fields: dict[str, object]) -> None:
         """Publish an estimate with its sequence number; a non-finite one is counted, not sent."""
-        if not all(math.isfinite(v) for v in fields.values() if isinstance(v, float)):
+        try:
+            payload = codec.dumps(fields)
+        except ValueError:  # JSON has no NaN or infinity
             self.counters[f"non_finite_{topic}"] += 1
             return
-        self._pubs[topic].put(codec.dumps(fields), attachment=encode_seq(self._out_seq[topic]))
+        self._pubs[topic].put(payload, attachment=encode_seq(self._out_seq[topic]))
         self._out_seq[topic] += 1
         self.counters[f"published_{topic}"] += 1
 
