@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
+import threading
 import time
 from pathlib import Path
 
@@ -16,7 +17,9 @@ WATCHDOG_USEC = 400_000  # a keep-alive every 0.2 s
 
 
 class NotifySocket:
-    """The receiving end of ``NOTIFY_SOCKET``: what a service sent, datagram by datagram."""
+    """The receiving end of ``NOTIFY_SOCKET``: what a service sent, datagram by datagram,
+    read all the time as systemd does (a receiver that stops reading fills the queue and
+    the sender's notifications are dropped)."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -24,17 +27,36 @@ class NotifySocket:
         self.sock.bind(str(path))
         self.sock.settimeout(0.1)
         self.got: list[str] = []
+        self._lock = threading.Lock()
+        self._closed = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        while not self._closed.is_set():
+            with contextlib.suppress(TimeoutError, OSError):
+                data = self.sock.recv(4096).decode()
+                with self._lock:
+                    self.got.append(data)
+
+    def count(self, assignment: str) -> int:
+        with self._lock:
+            return sum(assignment in d.splitlines() for d in self.got)
 
     def wait(self, assignment: str, count: int = 1, timeout_s: float = 20.0) -> list[str]:
         deadline = time.monotonic() + timeout_s
-        while sum(assignment in d.splitlines() for d in self.got) < count:
+        while True:
+            with self._lock:
+                got = list(self.got)
+            if sum(assignment in d.splitlines() for d in got) >= count:
+                return got
             if time.monotonic() > deadline:
-                raise AssertionError(f"{count} x {assignment} not received: {self.got}")
-            with contextlib.suppress(TimeoutError):
-                self.got.append(self.sock.recv(4096).decode())
-        return self.got
+                raise AssertionError(f"{count} x {assignment} not received: {got}")
+            time.sleep(0.02)
 
     def close(self) -> None:
+        self._closed.set()
+        self._reader.join(timeout=2)
         self.sock.close()
 
 
@@ -66,8 +88,8 @@ def test_services_notify_ready_watchdog_and_stopping(
             got = sock.wait("READY=1")
             assert any(line.startswith("STATUS=") for d in got for line in d.splitlines())
         for name in ("twin", "alerts", "record"):  # the worker loops keep the watchdog fed
-            t0 = time.monotonic()
-            sockets[name].wait("WATCHDOG=1", count=3, timeout_s=5)
+            t0, seen = time.monotonic(), sockets[name].count("WATCHDOG=1")
+            sockets[name].wait("WATCHDOG=1", count=seen + 3, timeout_s=5)
             assert time.monotonic() - t0 < 2.0, f"{name}: watchdog keep-alive too slow"
         for name, svc in services.items():
             assert svc.stop() == 0, svc.output
@@ -99,3 +121,14 @@ def test_notifier_is_silent_without_socket_and_counts_an_unreachable_one(tmp_pat
         {"NOTIFY_SOCKET": name, "WATCHDOG_USEC": "5", "WATCHDOG_PID": "1"}
     )
     assert other.watchdog_every_s == 1.0
+
+
+def test_a_receiver_that_does_not_read_never_blocks_the_sender(tmp_path: Path) -> None:
+    path = tmp_path / "full.sock"
+    with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
+        s.bind(str(path))  # bound, never read: its queue fills
+        n = SystemdNotifier(str(path))
+        t0 = time.monotonic()
+        sent = sum(n.notify("WATCHDOG=1") for _ in range(2000))
+        assert time.monotonic() - t0 < 5.0
+    assert sent > 0 and n.errors == 2000 - sent > 0

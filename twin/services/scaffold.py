@@ -50,8 +50,10 @@ class SystemdNotifier:
         target = "\0" + self.address[1:] if self.address.startswith("@") else self.address
         try:
             with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
+                # never wait: a receiver that does not read would stall the worker loop
+                s.setblocking(False)
                 s.sendto("\n".join(assignments).encode(), target)
-        except OSError:
+        except OSError:  # BlockingIOError when the receiver's queue is full
             with self._lock:
                 self.errors += 1
             return False
