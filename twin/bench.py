@@ -147,7 +147,8 @@ def _field_log(path: Any, duration_s: float) -> Any:
 
 def bench_estimator(duration_s: float = 30.0) -> dict[str, Any]:
     """Per-message processing time of the twin's filter + smoother (field, 50 Hz surface
-    and downhole), as the service's worker runs it."""
+    and downhole), as the service's worker runs it (the smoother in its own process),
+    beside the same with the smoother in the worker's process (``est_inproc_*``)."""
     import tempfile
     from pathlib import Path
 
@@ -156,31 +157,47 @@ def bench_estimator(duration_s: float = 30.0) -> dict[str, Any]:
     from twin.estimate.estimator import Estimator
     from twin.estimate.filter import FilterConfig
     from twin.estimate.offline import config_for_log
+    from twin.services.smoother_process import SmootherProcess
 
     with tempfile.TemporaryDirectory() as d:
         log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
-    est = Estimator(
-        load_rig(rig_path("field-5200m")),
-        load_model(model_path("field-model1")),
-        config_for_log(log, FilterConfig()),
-    )
     dec = codec.Decoder(clock_ns=None)
-    times = []
-    t_all = time.perf_counter()
-    for m in log.in_time_order():
-        if m.topic not in ("surface", "downhole"):
-            continue
-        msg = dec.decode(m.topic, m.data)
-        t0 = time.perf_counter()
-        est.push(msg)  # type: ignore[arg-type]
-        times.append(time.perf_counter() - t0)
-    wall = time.perf_counter() - t_all
-    ms = np.array(times) * 1e3
+    messages = [
+        dec.decode(m.topic, m.data)
+        for m in log.in_time_order()
+        if m.topic in ("surface", "downhole")
+    ]
+    rig, model = load_rig(rig_path("field-5200m")), load_model(model_path("field-model1"))
+    config = config_for_log(log, FilterConfig())
+
+    def run(est: Estimator) -> tuple[list[float], float]:
+        times = []
+        t_all = time.perf_counter()
+        for msg in messages:
+            t0 = time.perf_counter()
+            est.push(msg)  # type: ignore[arg-type]
+            times.append(time.perf_counter() - t0)
+        return times, time.perf_counter() - t_all
+
+    inproc_times, inproc_wall = run(Estimator(rig, model, config))
+    smoother = SmootherProcess()
+    try:
+        est = Estimator(rig, model, config, smoother=smoother.new_chain)
+        smoother.start(est.filter.n)
+        times, wall = run(est)
+    finally:
+        smoother.close()
+    ms, inproc_ms = np.array(times) * 1e3, np.array(inproc_times) * 1e3
     return {
         "est_messages": len(times),
         "est_processing_p50_ms": float(np.percentile(ms, 50)),
         "est_processing_p99_ms": float(np.percentile(ms, 99)),
         "est_realtime_factor": duration_s / wall,
+        "est_inproc_processing_p50_ms": float(np.percentile(inproc_ms, 50)),
+        "est_inproc_processing_p99_ms": float(np.percentile(inproc_ms, 99)),
+        "est_inproc_realtime_factor": duration_s / inproc_wall,
+        "est_speedup_smoother_process": inproc_wall / wall,
+        "est_smoother_dropped": smoother.dropped + smoother.lost,
     }
 
 

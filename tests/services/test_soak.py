@@ -34,10 +34,15 @@ P99_FLOOR_S = 0.05
 
 
 def rss_mb(pid: int) -> float:
+    """Resident memory of a service with its child processes (the twin's smoother)."""
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise AssertionError(f"no VmRSS for pid {pid}")
+            own = int(line.split()[1]) / 1024
+            break
+    else:
+        raise AssertionError(f"no VmRSS for pid {pid}")
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return own + sum(rss_mb(int(c)) for c in children)
 
 
 def counts_of(text: str, head: str) -> dict[str, int]:

@@ -118,7 +118,8 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
 ) -> None:
     """Zenoh calls each subscriber back on its own thread: at full replay speed a whole
     stretch of one stream can arrive before the other. The worker merges the streams by
-    sample time, so the service estimates what the offline run over the log does."""
+    sample time, so the service estimates what the offline run over the log does, in real
+    time and smoothed (the service's smoother runs in a process of its own)."""
     from twin.estimate.filter import FilterConfig
     from twin.estimate.offline import config_for_log, run_log
     from twin.physics.model import load_model
@@ -130,10 +131,15 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
     offline = run_log(log, load_model(model_path("field-model1")), config)
     session = open_session(ZenohSettings("peer", listen=("tcp/127.0.0.1:0",)))
     got: list[float] = []
+    smoothed: list[dict] = []
     try:
         session.declare_subscriber(
             key("merge", "bit_state"),
             lambda s: got.append(json.loads(s.payload.to_bytes())["bit_rpm"]),
+        )
+        session.declare_subscriber(
+            key("merge", "bit_state_smoothed"),
+            lambda s: smoothed.append(json.loads(s.payload.to_bytes())),
         )
         svc = TwinService(
             session,
@@ -150,6 +156,12 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
             for m in log.of_topic(topic):
                 svc.receive(topic, m.data)
         svc.process_pending()
+        # the smoother's last answers come back while the worker has nothing else to do
+        deadline = time.monotonic() + 10
+        want_smoothed = len(offline.smoothed) - 300  # all but the smoother's lag and block
+        while len(smoothed) < want_smoothed and time.monotonic() < deadline:
+            svc.process_pending()
+            time.sleep(0.05)
         counters = svc.health()["counters"]
         svc.stop()
     finally:
@@ -160,3 +172,11 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
     while len(got) < len(offline.estimates) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert got == pytest.approx([e.bit_rpm for e in offline.estimates], abs=1e-9)
+    assert len(smoothed) >= want_smoothed
+    assert counters["smoother_dropped"] == counters["smoother_lost"] == 0
+    by_t = {e.t_ns: e for e in offline.smoothed}
+    for m in smoothed:
+        e = by_t[m["t_ns"]]
+        assert (m["bit_rpm"], m["bit_rpm_std"], m["tob_nm"]) == pytest.approx(
+            (e.bit_rpm, e.bit_rpm_std, e.tob_nm), abs=1e-9
+        )

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from replay.codec import Message
 from twin.estimate.filter import BitEstimate, Filter, FilterConfig, FilterState
 from twin.estimate.process import ProcessModel, coarse_chain
-from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate
+from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate, Smoother
 from twin.physics.model import Model
 from twin.rig import LumpedChain
 
@@ -35,9 +36,18 @@ def build_filter(chain: LumpedChain, model: Model, config: FilterConfig) -> Filt
 class Estimator:
     """Filter + fixed-lag smoother for one rig; the model can be swapped while running."""
 
-    def __init__(self, chain: LumpedChain, model: Model, config: FilterConfig) -> None:
+    def __init__(
+        self,
+        chain: LumpedChain,
+        model: Model,
+        config: FilterConfig,
+        smoother: Callable[[int, int], Smoother] = FixedLagSmoother,
+    ) -> None:
+        """``smoother(lag_steps, bit_index)`` makes the smoother of a new chain of steps
+        (the service's runs in a process of its own)."""
         self.chain = chain
         self.config = config
+        self._make_smoother = smoother
         self.filter = build_filter(chain, model, config)
         self.state: FilterState = self.filter.initial_state()
         self.smoother = self._smoother()
@@ -48,10 +58,10 @@ class Estimator:
     def model(self) -> Model:
         return self.filter.process.model
 
-    def _smoother(self) -> FixedLagSmoother:
+    def _smoother(self) -> Smoother:
         lag_s = SMOOTHER_LAG_TRAVEL_TIMES * self.filter.travel_s
         lag = math.ceil(lag_s / self.config.dt_s) if math.isfinite(lag_s) else 1
-        return FixedLagSmoother(lag, self.filter.ib)
+        return self._make_smoother(lag, self.filter.ib)
 
     @property
     def smoother_lag_s(self) -> float:

@@ -29,6 +29,7 @@ import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from scipy.linalg.lapack import dposv
@@ -37,14 +38,24 @@ from twin.estimate.filter import StepRecord
 from twin.units import RAD_S_PER_RPM
 
 
-@dataclass(frozen=True)
-class SmoothedEstimate:
+class SmoothedEstimate(NamedTuple):
     t_ns: int
     bit_rpm: float
     bit_rpm_std: float
     tob_nm: float
     tob_nm_std: float
     mode: str
+
+
+class Smoother(Protocol):
+    """What the estimator asks of its smoother (``FixedLagSmoother``, or one served by
+    another process)."""
+
+    lag: int  # grid steps
+
+    def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]: ...
+
+    def flush(self) -> list[SmoothedEstimate]: ...
 
 
 class FixedLagSmoother:
@@ -92,13 +103,6 @@ class FixedLagSmoother:
             self._finish_pass(1)
             out += self._emit(None)
         return out
-
-    def reset(self) -> None:
-        self._buf.clear()
-        self._gains.clear()
-        self._before = None
-        self._pass = None
-        self._out = None
 
     def _finish_pass(self, spread_steps: int) -> None:
         """The pass's records leave the buffer; their estimates go out over the next

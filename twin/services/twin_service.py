@@ -1,7 +1,9 @@
 """``twin run``: the estimator as a long-lived Zenoh service.
 
 Receive threads (Zenoh callbacks) only decode, validate and enqueue; one worker thread runs
-the pure filter step and publishes. The queue is bounded: when full, the oldest message
+the pure filter step and publishes; the smoother runs in a process of its own
+(``twin.services.smoother_process``, its drops and restarts counted in health). The queue
+is bounded: when full, the oldest message
 is dropped and counted. The service holds a liveliness token ``drill/R/alive/twin`` while
 running, publishes ``drill/R/twin/bit_state`` for every surface sample,
 ``drill/R/twin/bit_state_smoothed`` a smoother lag later, and ``drill/R/health/twin``
@@ -34,7 +36,7 @@ import math
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 from pathlib import Path
 
@@ -67,9 +69,11 @@ from twin.estimate.health import (
     stale_bit_state_fields,
 )
 from twin.estimate.offline import sensor_settings
-from twin.physics.model import load_model
+from twin.estimate.smoother import SmoothedEstimate
+from twin.physics.model import Model, load_model
 from twin.rig import LumpedChain
 from twin.services.scaffold import SystemdNotifier
+from twin.services.smoother_process import SmootherProcess
 
 SERVICE = "twin"
 HEALTH_PERIOD_S = 1.0
@@ -107,7 +111,8 @@ class TwinService:
         self.model_path = Path(model_path)
         self.config = config
         self.say = say
-        self.estimator = Estimator(chain, load_model(self.model_path), config)
+        self._smoother = SmootherProcess()
+        self.estimator = self._estimator(chain, load_model(self.model_path), config)
         self._mtime = self._model_mtime()
         # One queue per stream, merged by sample time: Zenoh runs each subscriber's
         # callbacks on its own thread, so across streams the arrival order is not the
@@ -138,11 +143,15 @@ class TwinService:
         self._lag_s = 0.0
         self._recent: deque[tuple[float, float]] = deque(maxlen=SPREAD_WINDOW)
 
+    def _estimator(self, chain: LumpedChain, model: Model, config: FilterConfig) -> Estimator:
+        return Estimator(chain, model, config, smoother=self._smoother.new_chain)
+
     # ------------------------------------------------------------ lifecycle
 
     def start(self, worker: bool = True) -> None:
         """Declare publishers, subscribers and the token; ``worker=False`` leaves the
         processing to ``process_pending`` calls (tests driving the service step by step)."""
+        self._smoother.start(self.estimator.filter.n)
         for t in (BIT_STATE, BIT_STATE_SMOOTHED):
             self._pubs[t.name] = self.session.declare_publisher(
                 key(self.rig_id, t.name),
@@ -172,6 +181,7 @@ class TwinService:
         if self._worker.is_alive():
             self._worker.join(timeout=10)
         self._publish_health(final=True)
+        self._smoother.close()
         if self._token is not None:
             self._token.undeclare()
         for p in self._pubs.values():
@@ -224,6 +234,7 @@ class TwinService:
             with self._cond:
                 batch = self._pop(BATCH)
             if not batch:
+                self._publish_smoothed(self._smoother.collect())
                 return n
             self._process_batch(batch)
             n += len(batch)
@@ -251,6 +262,7 @@ class TwinService:
                 next_watch = now + WATCH_PERIOD_S
                 self._maybe_reload()
             self._maybe_stale(now)
+            self._publish_smoothed(self._smoother.collect())
             if now >= next_health:
                 next_health = now + HEALTH_PERIOD_S
                 self._publish_health()
@@ -292,12 +304,16 @@ class TwinService:
         for e in step.estimates:
             self._put(BIT_STATE.name, bit_state_fields(e, name))
             self._recent.append((e.bit_rpm, e.tob_nm))
-        for s in step.smoothed:
-            self._put(BIT_STATE_SMOOTHED.name, smoothed_fields(s, name))
+        self._publish_smoothed(step.smoothed)
         for ev in step.events:
             if ev.startswith("reinit"):
                 self._note = ev
                 self.say(f"twin run: {ev}")
+
+    def _publish_smoothed(self, smoothed: Iterable[SmoothedEstimate]) -> None:
+        name = self.estimator.model.name
+        for s in smoothed:
+            self._put(BIT_STATE_SMOOTHED.name, smoothed_fields(s, name))
 
     def _maybe_stale(self, now: float) -> None:
         """Publish the last estimate flagged stale while no surface input arrives."""
@@ -352,7 +368,7 @@ class TwinService:
                 or found["downhole_clock_drift_ppm"],
             )
             self.config = cfg
-            self.estimator = Estimator(self.estimator.chain, self.estimator.model, cfg)
+            self.estimator = self._estimator(self.estimator.chain, self.estimator.model, cfg)
             self.say("twin run: sensor settings from the replay's scenario record")
             return
 
@@ -407,6 +423,9 @@ class TwinService:
         counters.update(est.counters)
         counters.update(self._seq.counts())
         counters["notify_errors"] = self.notifier.errors
+        counters["smoother_dropped"] = self._smoother.dropped
+        counters["smoother_restarts"] = self._smoother.restarts
+        counters["smoother_lost"] = self._smoother.lost
         counters["queue_len"] = self._queued()
         counters["processing_p99_us"] = int(self.latency_percentile_s(99) * 1e6)
         return health_fields(
