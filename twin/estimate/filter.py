@@ -27,7 +27,7 @@ import bisect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from filterpy.kalman import predict
@@ -103,9 +103,9 @@ class FilterConfig:
             raise EstimationError(f"reorder window must be >= 0 s, got {self.reorder_window_s!r}")
 
 
-@dataclass(frozen=True)
-class Sample:
-    """A message on the filter's clock: stream, time (s from t0) and SI values."""
+class Sample(NamedTuple):
+    """A message on the filter's clock: stream, time (s from t0) and SI values (the
+    filter's per-message records are named tuples: built several times a message)."""
 
     stream: str
     t_s: float
@@ -115,8 +115,7 @@ class Sample:
     wob_n: float | None
 
 
-@dataclass(frozen=True)
-class Innovation:
+class Innovation(NamedTuple):
     nis: float
     dof: int
     nis_mean: float
@@ -139,8 +138,7 @@ class BitEstimate:
     reinitialized: bool
 
 
-@dataclass(frozen=True)
-class StepRecord:
+class StepRecord(NamedTuple):
     """One grid step as the smoother needs it: prior, Jacobian into it, final posterior,
     and the surface samples (their stamps) applied there."""
 
@@ -247,7 +245,6 @@ class Filter:
         self._g_u = process.stepper.disc.g_u0
         n_dyn = process.lin.twist_index
         self._speed_rows = np.arange(n_dyn)
-        self._eye = np.eye(self.n)
         self._diag = np.arange(self.n) * (self.n + 1)  # flat indices of the diagonal
         # shape of the white bit-torque noise after the step (``_q``)
         nx = process.n_x
@@ -607,8 +604,11 @@ class Filter:
             k = sol[:, :-1].T
             nis = float(y @ sol[:, -1])
             x_new = xa + k @ y  # type: ignore[operator]
-            ikh = self._eye - k @ h
-            p_new = ikh @ p @ ikh.T + (k * r_diag) @ k.T  # K R K^T, R diagonal
+            # Joseph form (I - K H) P (I - K H)^T + K R K^T, each factor I - K H applied
+            # as a rank-m update (H P = (P H^T)^T, P symmetric): 4 m n^2 operations
+            # instead of the 2 n^3 of two full products
+            ikh_p = p - k @ ph.T
+            p_new = ikh_p - (ikh_p @ h.T) @ k.T + (k * r_diag) @ k.T  # R diagonal
         x_new, aux = self._stick_projection(x_new, state.aux)  # type: ignore[arg-type]
         window = state.nis.get(s.stream, _NO_WINDOW).add(nis, len(names), self.config.nis_window)
         nis_all = dict(state.nis)
@@ -658,9 +658,10 @@ class Filter:
     def _health(self, state: FilterState, stream: str) -> tuple[FilterState, str]:
         """Finite covariance and NIS consistency; a problem names itself."""
         p = state.p
-        if not (np.isfinite(state.xa).all() and np.isfinite(p).all()):  # type: ignore[arg-type]
+        # a sum is finite only when every term is (an overflow to inf is a failure too)
+        if not math.isfinite(float(np.add.reduce(state.xa) + np.add.reduce(p, axis=None))):  # type: ignore[arg-type]
             return state, "non-finite state or covariance"
-        if (p.diagonal() < 0).any():  # type: ignore[union-attr]
+        if p.diagonal().min() < 0:  # type: ignore[union-attr]
             return state, "negative variance"
         w = state.nis.get(stream)
         n = self.config.nis_window

@@ -114,7 +114,8 @@ class ProcessModel:
         self._i_corr = len(self.stepper.effects) - 1
         disc = self.stepper.disc
         self._ad_bit = disc.ad[lin.bit_index].copy()
-        self._g_tob = disc.g_tob.copy()
+        # F = F_linear + g_tob grad^T (module doc), g_tob zero on the augmented rows
+        self._g_tob_aug = np.concatenate((disc.g_tob, np.zeros(N_AUG)))
         self._hold_slope = -1.0 / float(disc.g_tob[lin.bit_index])  # dT_hold / dw_free
         # F's linear part (module doc), the bit-torque terms added per step
         self._f_linear = np.eye(self.n)
@@ -214,20 +215,13 @@ class ProcessModel:
             d_s = (self._perturbed(s, 0, hs, w_free, t_s, wob_n) - t_base) / hs
             hb = 1e-6 * max(abs(t_base), 1e-6)
             d_b = (self._perturbed(s, 1, hb, w_free, t_s, wob_n) - t_base) / hb
-        nx = self.n_x
-        f = self._f_linear.copy()
         dt_dx = d_wfree * self._ad_bit
         dt_dx[ib] += d_w0
-        f[:nx, :nx] += self._g_tob[:, None] * dt_dx  # outer product
-        f[:nx, self.i_scale] = self._g_tob * d_s
-        f[:nx, self.i_offset] = self._g_tob * d_b
+        grad = np.concatenate((dt_dx, (d_s, d_b)))
+        f = self._f_linear + np.outer(self._g_tob_aug, grad)
         if s1.stuck:
             f[ib] = 0.0  # a held bit ends the step at rest, exactly
-        grad = np.zeros(self.n)
-        grad[:nx] = dt_dx
-        grad[self.i_scale] = d_s
-        grad[self.i_offset] = d_b
-        x_new = np.concatenate([s1.x, xa[nx:]])
+        x_new = np.concatenate((s1.x, xa[self.n_x :]))
         return x_new, s1, f, t_base, grad
 
     def _perturbed(
