@@ -24,7 +24,6 @@ import time
 from collections.abc import Iterable
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
-from multiprocessing.sharedctypes import Synchronized
 from typing import Any
 
 import numpy as np
@@ -75,9 +74,10 @@ def _slot_views(buf: Any, n: int, slots: int) -> list[dict[str, np.ndarray]]:
 
 
 def _serve(
-    shm_name: str, n: int, slots: int, cmd: Connection, out: Connection, consumed: Synchronized
+    shm_name: str, n: int, slots: int, cmd: Connection, out: Connection, consumed: Any
 ) -> None:
-    """The smoother process: records in, smoothed estimates out, until told to stop."""
+    """The smoother process: records in, smoothed estimates out, until told to stop;
+    ``consumed`` (a shared ``RawValue``) counts the records taken out of the ring."""
     shm = SharedMemory(shm_name)
     try:
         views = _slot_views(shm.buf, n, slots)
@@ -151,6 +151,7 @@ class SmootherProcess:
         self._dead = False
         self._flushes = 0
         self._ring = np.empty((0, 0))
+        self._names: list[str] = []  # the record's arrays in the order of a slot
         self._pending: list[tuple[Any, ...]] = []  # records in the ring, not yet announced
         self._sent_at = self._polled_at = 0.0
 
@@ -179,8 +180,7 @@ class SmootherProcess:
                 self.dropped += len(r.surface_t_ns)
                 continue
             slot = self._written % self.slots
-            arrays = (r.x_prior, r.p_prior, r.f, r.x_post, r.p_post, r.tob_grad)
-            np.concatenate([a.ravel() for a in arrays], out=self._ring[slot])
+            np.concatenate([getattr(r, name).ravel() for name in self._names], out=self._ring[slot])
             self._pending.append(
                 (slot, r.k, r.tob_nm, r.mode, r.surface_t_ns, r.bit_var_unresolved)
             )
@@ -253,6 +253,7 @@ class SmootherProcess:
             self._shm = SharedMemory(create=True, size=size)
             self._ring = _ring(self._shm.buf, n, self.slots)
             self._ring[:] = 0.0  # resident from the start: no page faults on the hot path
+            self._names = [name for name, _ in _layout(n)]
             self._n = n
         cmd_child, self._cmd = self._ctx.Pipe(duplex=False)
         self._out, out_child = self._ctx.Pipe(duplex=False)
