@@ -87,6 +87,10 @@ def test_service_publishes_bit_state_for_every_surface_sample_and_reloads(
         with lock:
             msgs = list(got)
         assert all(isinstance(m, codec.Message) for m in msgs), msgs[:3]
+        # one estimate per surface sample; 1 s after the replay's last sample the service
+        # says its estimate is stale (flagged, on the same topic), which a slow host may
+        # show before the loop above looks
+        msgs = [m for m in msgs if not m.get("stale")]  # type: ignore[union-attr]
         assert len(msgs) == n_surface
         assert {m["mode"] for m in msgs} <= {"fused", "surface-only"}
         assert "fused" in {m["mode"] for m in msgs}  # sensor settings came from the replay
