@@ -354,7 +354,7 @@ class Filter:
         wob = self._wob(state, s)
         # a re-initialization on a downhole sample keeps the last surface input
         u = s.u if s.u is not None else state.u
-        xa, aux = self._start(state, s, u, wob)
+        xa, aux = self._start(s, u, wob)
         t_ref = self._static_torque(aux, wob)
         w_ref = max(self._top_speed(s), abs(u) if self.process.top_mode != TORQUE else 0.0, 1.0)
         w_ref = max(w_ref, state.w_ref_rad_s)
@@ -383,9 +383,7 @@ class Filter:
             return abs(s.u)
         return abs(s.values.get("top_speed", 0.0))
 
-    def _start(
-        self, state: FilterState, s: Sample, u: float, wob_n: float
-    ) -> tuple[np.ndarray, StepState]:
+    def _start(self, s: Sample, u: float, wob_n: float) -> tuple[np.ndarray, StepState]:
         """At rest or in steady rotation at ``u``: whichever predicts the first sample's
         channels better (a set point just above zero on a string still at rest, or a
         log that starts while drilling)."""
@@ -398,8 +396,7 @@ class Filter:
         if not names:
             return steady
         t_ref = self._static_torque(steady[1], wob_n)
-        probe = state.evolve(t_ref_nm=t_ref, w_ref_rad_s=max(abs(u), 1.0))
-        var = np.array([self._noise_var(probe, s.stream, c) for c in names])
+        var = self._channel_var(s.stream, tuple(names), max(abs(u), 1.0), t_ref)
         z = np.array([s.values[c] for c in names])
 
         def misfit(xa: np.ndarray) -> float:
@@ -575,10 +572,10 @@ class Filter:
             state = state.evolve(bit_spread=spread)
         if not names:
             return state.evolve(acc=acc), 0.0, 0
-        rows, h, hu, sensor_var, of_speed, of_torque = self._measured(s.stream, tuple(names))
+        rows, h, hu, *_ = self._measured(s.stream, tuple(names))
         z = np.array([s.values[c] for c in names])
         xa, p = state.xa, state.p
-        r_diag = sensor_var + (of_speed * state.w_ref_rad_s + of_torque * state.t_ref_nm) ** 2
+        r_diag = self._channel_var(s.stream, tuple(names), state.w_ref_rad_s, state.t_ref_nm)
         if count and mean is not None:
             # box-averaged channels: innovation against the mean along the trajectory since
             # the stream's last sample, and its spread added to the noise
@@ -650,10 +647,13 @@ class Filter:
             self._measured_cache[stream, names] = found
         return found
 
-    def _noise_var(self, state: FilterState, stream: str, channel: str) -> float:
-        sensor_var, fraction, of_speed = self._noise[stream, channel]
-        model = fraction * (state.w_ref_rad_s if of_speed else state.t_ref_nm)
-        return sensor_var + model**2
+    def _channel_var(
+        self, stream: str, names: tuple[str, ...], w_ref_rad_s: float, t_ref_nm: float
+    ) -> np.ndarray:
+        """Noise variance of each channel: the sensor's plus the modelling error, a fraction
+        of the reference speed (speed channels) or torque (torque channels)."""
+        *_, sensor_var, of_speed, of_torque = self._measured(stream, names)
+        return sensor_var + (of_speed * w_ref_rad_s + of_torque * t_ref_nm) ** 2
 
     def _health(self, state: FilterState, stream: str) -> tuple[FilterState, str]:
         """Finite covariance and NIS consistency; a problem names itself."""

@@ -55,9 +55,13 @@ def _layout(n: int) -> list[tuple[str, tuple[int, ...]]]:
     ]
 
 
+def _slot_size(n: int) -> int:
+    """Float64 values in a slot."""
+    return sum(int(np.prod(shape)) for _, shape in _layout(n))
+
+
 def _ring(buf: Any, n: int, slots: int) -> np.ndarray:
-    size = sum(int(np.prod(shape)) for _, shape in _layout(n))
-    return np.ndarray((slots, size), dtype=np.float64, buffer=buf)
+    return np.ndarray((slots, _slot_size(n)), dtype=np.float64, buffer=buf)
 
 
 def _slot_views(buf: Any, n: int, slots: int) -> list[dict[str, np.ndarray]]:
@@ -223,16 +227,17 @@ class SmootherProcess:
             msg = self._recv(timeout_s=max(deadline - time.monotonic(), 0.0))
             if msg is None:
                 break
-            if msg[0] == "est":
-                got += msg[1]
-                self._returned += len(msg[1])
-            elif msg[0] == "flushed" and msg[1] == token:
+            self._take(msg, got)
+            if msg[0] == "flushed" and msg[1] == token:
                 return got
         raise SmootherProcessError(f"the smoother process did not flush in {FLUSH_TIMEOUT_S} s")
 
     def close(self) -> None:
         """Stop the process and free the shared memory."""
         self._stop_process()
+        self._free_ring()
+
+    def _free_ring(self) -> None:
         if self._shm is not None:
             self._ring = np.empty((0, 0))
             self._shm.close()
@@ -245,12 +250,8 @@ class SmootherProcess:
         """(Re)start the process, with a ring laid out for records of ``n`` states."""
         self._stop_process()
         if n != self._n or self._shm is None:
-            if self._shm is not None:
-                self._ring = np.empty((0, 0))
-                self._shm.close()
-                self._shm.unlink()
-            size = sum(int(np.prod(shape)) for _, shape in _layout(n)) * 8 * self.slots
-            self._shm = SharedMemory(create=True, size=size)
+            self._free_ring()
+            self._shm = SharedMemory(create=True, size=_slot_size(n) * 8 * self.slots)
             self._ring = _ring(self._shm.buf, n, self.slots)
             self._ring[:] = 0.0  # resident from the start: no page faults on the hot path
             self._names = [name for name, _ in _layout(n)]
@@ -296,10 +297,14 @@ class SmootherProcess:
     def _received(self) -> list[SmoothedEstimate]:
         got: list[SmoothedEstimate] = []
         while (msg := self._recv(0.0)) is not None:
-            if msg[0] == "est":
-                got += msg[1]
-        self._returned += len(got)
+            self._take(msg, got)
         return got
+
+    def _take(self, msg: tuple[Any, ...], got: list[SmoothedEstimate]) -> None:
+        """Estimates in a message from the process join ``got`` and are counted."""
+        if msg[0] == "est":
+            got += msg[1]
+            self._returned += len(msg[1])
 
     def _stop_process(self) -> None:
         proc = self._proc
