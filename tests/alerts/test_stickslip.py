@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from twin.alerts import AlertError
-from twin.alerts.rolling import Rolling
+from twin.alerts.rolling import BLOCK_ROWS, Rolling
 from twin.alerts.stickslip import (
     StickSlipSettings,
     advice,
@@ -61,15 +62,24 @@ def test_noise_alone_has_no_dominant_frequency() -> None:
     assert dominant_frequency_hz(t, 5.0 + rng.normal(0, 0.05, t.size), (0.03, 5.0), 0.5) is None
 
 
-def test_rolling_window_keeps_rows_in_time_and_drops_old_chunks() -> None:
-    r = Rolling(1)
-    for i in range(100):
-        r = r.push(i * 0.1, float(i))
+def test_rolling_window_gives_the_rows_since_a_time_and_drops_old_blocks() -> None:
+    r, rows = Rolling(1), []
+    keep_s = 3.0
+    for i in range(3000):
+        t = i * 0.01
+        r = r.push(t, float(i))
+        rows.append((t, float(i)))
         if i % 10 == 9:
-            r = r.seal(i * 0.1 - 3.0)
-    rows = r.since(7.0)
-    assert rows[0, 0] == pytest.approx(7.0) and rows[-1, 1] == 99.0
-    assert r.since(0.0)[0, 0] >= 5.9  # chunks ending before 6.9 - 1 s were dropped
+            r = r.seal(t - keep_s)
+            held = sum(c.shape[0] for c in r.chunks)
+            # the window plus at most one block begun before it (a block grows to
+            # BLOCK_ROWS - 1 + one seal's 10 rows)
+            assert held <= keep_s / 0.01 + 1 + BLOCK_ROWS + 9
+            assert len(r.chunks) <= math.ceil(held / BLOCK_ROWS) + 1
+        if i % 7 == 0 and t > keep_s:  # pending rows included; times as pushed
+            t_min = t - keep_s * (i % 5) / 4
+            want = np.array([row for row in rows if row[0] >= t_min])
+            np.testing.assert_array_equal(r.since(t_min), want)
 
 
 def _map() -> StabilityMap:

@@ -2,7 +2,9 @@
 
 A push adds one row to a short pending tuple; ``seal`` turns the pending rows into a
 read-only array chunk and drops chunks that lie wholly before the window. A step therefore
-copies a few references, never the whole window.
+copies a few references, never the whole window. Sealed rows join the last chunk until it
+holds ``BLOCK_ROWS``: a window read (``since``) then joins a few blocks, not one small chunk
+per seal (a 30 s window sealed every 0.1 s would be 300 of them).
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ import bisect
 from dataclasses import dataclass
 
 import numpy as np
+
+BLOCK_ROWS = 256
 
 
 @dataclass(frozen=True)
@@ -28,6 +32,9 @@ class Rolling:
         chunks, ends = self.chunks, self.ends
         if self.pending:
             rows = np.array(self.pending, dtype=float)
+            if chunks and chunks[-1].shape[0] < BLOCK_ROWS:
+                rows = np.concatenate((chunks[-1], rows))
+                chunks, ends = chunks[:-1], ends[:-1]
             rows.setflags(write=False)
             chunks, ends = (*chunks, rows), (*ends, float(rows[-1, 0]))
         i = min(bisect.bisect_left(ends, keep_from_s), max(0, len(ends) - 1))
