@@ -45,6 +45,30 @@ def rss_mb(pid: int) -> float:
     return own + sum(rss_mb(int(c)) for c in children)
 
 
+def cpu_s(pid: int) -> float:
+    """CPU time (user + system) of a process with its child processes so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return own + sum(cpu_s(int(c)) for c in children)
+
+
+def cpu_by_process() -> dict[str, float]:
+    """CPU time of this test (the listener) and of each ``twin`` command it started
+    (router, run, alerts, record, replay), children included."""
+    me = os.getpid()
+    out = {"listener": cpu_s(me) - sum(cpu_s(int(c)) for c in _children(me))}
+    for c in _children(me):
+        argv = Path(f"/proc/{c}/cmdline").read_bytes().split(b"\0")
+        if len(argv) > 3 and argv[1:3] == [b"-m", b"twin"]:
+            out[argv[3].decode()] = cpu_s(c)
+    return out
+
+
+def _children(pid: int) -> list[int]:
+    return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+
+
 def counts_of(text: str, head: str) -> dict[str, int]:
     """``recorded 12 messages (alert 1, surface 11)`` -> {alert: 1, surface: 11}."""
     m = re.search(rf"{head} \d+ messages \(([^)]*)\)", text)
@@ -80,10 +104,13 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     lst.wait("the first estimate", lambda: bool(lst.items("bit_state")), 30)
     first_s = time.monotonic()
     rss0 = {n: rss_mb(s.proc.pid) for n, s in services.items()}
+    cpu0 = cpu_by_process()
+    cpu1 = dict(cpu0)
     rss_max = dict(rss0)
     while replay.proc.poll() is None:
         for n, s in services.items():
             rss_max[n] = max(rss_max[n], rss_mb(s.proc.pid))
+        cpu1.update(cpu_by_process())  # the replay's last figure before it exits
         time.sleep(0.5)
     assert replay.proc.returncode == 0, replay.output
     published = counts_of(replay.output, "published")
@@ -98,6 +125,8 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     twin_s = time.monotonic() - first_s
     health = [g.json() for g in lst.items("twin") if g.recv_s > first_s]
     rss1 = {n: rss_mb(s.proc.pid) for n, s in services.items()}
+    cpu1.update(cpu_by_process())
+    cores = {n: round((cpu1[n] - cpu0.get(n, 0.0)) / twin_s, 2) for n in cpu1}
     backlog = fleet.counters(lst.last_json("record")).get("queue_len")  # recorder, as rss1
     for n in ("twin", "alerts"):
         assert services[n].stop() == 0, services[n].output  # final health: published totals
@@ -128,7 +157,8 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
         f"{p99_first * 1e3:.1f} ms, last 10 % "
         f"{p99_last * 1e3:.1f} ms over {len(lat)} estimates; twin processing p99 first "
         f"{proc_first * 1e3:.2f} ms, last {proc_last * 1e3:.2f} ms; twin took {twin_s:.1f} s "
-        f"({(published['surface'] + published['downhole']) / twin_s:.0f} samples/s)"
+        f"({(published['surface'] + published['downhole']) / twin_s:.0f} samples/s) using "
+        f"{cores} cores"
     )
     c_twin, c_alerts = final["twin"]["counters"], final["alerts"]["counters"]
     for t in ("surface", "downhole"):  # replay -> recorder: recorded + counted lost
