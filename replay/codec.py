@@ -92,7 +92,10 @@ def check_fields(topic: str, fields: Any) -> tuple[str, str] | None:
         return UNKNOWN_TOPIC, f"topic {topic!r} is not one of {', '.join(TOPICS)}"
     if not isinstance(fields, dict):
         return MALFORMED, f"a {topic} message must be a JSON object, got {type(fields).__name__}"
-    bad = _non_finite_path(fields)
+    try:
+        bad = _non_finite_path(fields)
+    except RecursionError:
+        return MALFORMED, f"{topic}: values nested too deeply"
     if bad:
         return NON_FINITE, f"{topic}.{bad} = {_lookup(fields, bad)!r}"
     try:
@@ -135,6 +138,8 @@ def _parse_json(topic: str, data: bytes | str) -> Any | Reject:
         return json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         return Reject(topic, MALFORMED, f"{topic}: not JSON: {err}")
+    except RecursionError:
+        return Reject(topic, MALFORMED, f"{topic}: not JSON: nested too deeply")
 
 
 def _validated(topic: str, fields: Any) -> Message | Reject:

@@ -96,6 +96,9 @@ def _bad(topic: str, **changes: object) -> bytes:
         ("surface", _bad("surface", rpm=float("nan")), codec.NON_FINITE, "surface.rpm"),
         ("downhole", _bad("downhole", torque_nm=float("inf")), codec.NON_FINITE, "torque_nm"),
         ("surface", b'{"t_ns": 1, "rpm": 1e999}', codec.NON_FINITE, "surface.rpm"),
+        ("surface", b'{"t_ns": 1, "rpm": NaN}', codec.NON_FINITE, "surface.rpm = nan"),
+        ("surface", b"[" * 100_000 + b"]" * 100_000, codec.MALFORMED, "nested too deeply"),
+        ("surface", b'{"rpm": ' + b"[" * 10**5 + b"]" * 10**5 + b"}", codec.MALFORMED, "deeply"),
         (
             "surface",
             _bad("surface", rpm=...),

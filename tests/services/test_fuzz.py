@@ -37,6 +37,7 @@ from twin.rig import load_rig
 from twin.services.twin_service import TwinService
 
 HUGE_BYTES = 2_000_000
+DEEP = 100_000
 FUTURE_NS = 10**9 * 10**6  # a million seconds ahead of the sender's clock
 KINDS = (
     "valid",
@@ -50,6 +51,7 @@ KINDS = (
     "backwards",
     "future",
     "huge",
+    "deep",
     "extreme",
 )
 # the reason each kind must be rejected with (None: accepted, or depends on the bytes)
@@ -63,6 +65,7 @@ EXPECTED = {
     "backwards": codec.BACKWARDS,
     "future": codec.FUTURE,
     "huge": codec.SCHEMA,
+    "deep": codec.MALFORMED,
 }
 RANGE_FIELD = {"surface": "rpm", "downhole": "rpm", "bit_state": "bit_rpm"}
 
@@ -130,6 +133,9 @@ class Feed:
             msg["t_ns"] = time.time_ns() + FUTURE_NS
         elif kind == "huge":
             msg["padding"] = "x" * HUGE_BYTES
+        elif kind == "deep":  # nested beyond any parser's depth, in a field or as a whole
+            nest = b"[" * DEEP + b"]" * DEEP
+            return data.draw(st.sampled_from([nest, b'{"t_ns": ' + nest + b"}"]))
         elif kind == "extreme":  # valid for the schema, physically wild: must stay finite
             msg[RANGE_FIELD[topic]] = data.draw(st.floats(-1000, 1000))
             self.last[topic] = msg
@@ -172,15 +178,22 @@ def assert_no_nan(obj: Any, path: str = "state") -> None:
             assert_no_nan(v, f"{path}.{k}")
 
 
-def check_reasons(counts: dict[str, int], sent: list[tuple[str, str]], prefix: str) -> None:
-    """Every rejectable kind sent shows up in its reason counter."""
+def missing_reasons(
+    counts: dict[str, int], sent: list[tuple[str, str]], prefix: str
+) -> dict[str, tuple[int, int]]:
+    """Reason counters below the number of rejectable kinds sent: name -> (seen, sent)."""
     want: Counter[str] = Counter(
         f"{prefix}{EXPECTED[k]}_{t}"
         for t, k in sent
         if k in EXPECTED and k not in ("duplicate", "backwards")
     )
-    for name, n in want.items():
-        assert counts.get(name, 0) >= n, (name, counts)
+    return {name: (counts.get(name, 0), n) for name, n in want.items() if counts.get(name, 0) < n}
+
+
+def check_reasons(counts: dict[str, int], sent: list[tuple[str, str]], prefix: str) -> None:
+    """Every rejectable kind sent shows up in its reason counter."""
+    missing = missing_reasons(counts, sent, prefix)
+    assert not missing, (missing, counts)
 
 
 @pytest.fixture(scope="module")
@@ -341,7 +354,10 @@ def test_services_alive_and_counting_after_a_drawn_batch_through_the_router(
         return n >= sum(t != "bit_state" for t, _ in sent)
 
     def alerts_counted() -> bool:
-        return fleet.counters(lst.last_json("alerts")).get("received", 0) >= len(sent)
+        # the node also receives the twin's estimates (on the bit_state key): its received
+        # count alone can pass the batch before the batch is through
+        c = fleet.counters(lst.last_json("alerts"))
+        return c.get("received", 0) >= len(sent) and not missing_reasons(c, sent, "rejected_")
 
     lst.wait("the twin's count of every input", twin_counted, 20)
     lst.wait("the alert node's count of every input", alerts_counted, 20)
