@@ -6,6 +6,11 @@ Physical limits (WOB >= 0, |rpm| <= 1000, std >= 0, ...) live in the schemas as
 ``minimum``/``maximum``; a message breaking one is rejected as ``impossible``, any other
 schema failure as ``schema``. Nothing is converted: a value in the wrong unit or type is
 refused, not fixed.
+
+Payloads are parsed by orjson, which takes strict JSON only (no NaN, no infinity, no number
+beyond the float range), so what it returns needs no scan for non-finite values; a payload
+it refuses is parsed again by the standard parser, which tells a non-finite value (named)
+from a payload that is not JSON at all.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from types import MappingProxyType
 from typing import Any
 
 import fastjsonschema
+import orjson
 
 import schemas
 from replay import MessageError
@@ -86,14 +92,15 @@ def _non_finite_path(value: Any, path: str = "") -> str | None:
     return None
 
 
-def check_fields(topic: str, fields: Any) -> tuple[str, str] | None:
-    """(reason, detail) of the first problem of a parsed message, or None when it is valid."""
+def check_fields(topic: str, fields: Any, finite: bool = False) -> tuple[str, str] | None:
+    """(reason, detail) of the first problem of a parsed message, or None when it is valid
+    (``finite``: its floats are known finite, the scan for NaN and infinity is skipped)."""
     if topic not in TOPICS:
         return UNKNOWN_TOPIC, f"topic {topic!r} is not one of {', '.join(TOPICS)}"
     if not isinstance(fields, dict):
         return MALFORMED, f"a {topic} message must be a JSON object, got {type(fields).__name__}"
     try:
-        bad = _non_finite_path(fields)
+        bad = None if finite else _non_finite_path(fields)
     except RecursionError:
         return MALFORMED, f"{topic}: values nested too deeply"
     if bad:
@@ -133,17 +140,22 @@ def encode(topic: str, fields: Mapping[str, Any]) -> bytes:
     return dumps(fields)
 
 
-def _parse_json(topic: str, data: bytes | str) -> Any | Reject:
+def _parse_json(topic: str, data: bytes | str) -> tuple[Any, bool] | Reject:
+    """The parsed payload and whether its floats are known finite, or why it is not JSON."""
     try:
-        return json.loads(data)
+        return orjson.loads(data), True
+    except orjson.JSONDecodeError:
+        pass
+    try:
+        return json.loads(data), False
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         return Reject(topic, MALFORMED, f"{topic}: not JSON: {err}")
     except RecursionError:
         return Reject(topic, MALFORMED, f"{topic}: not JSON: nested too deeply")
 
 
-def _validated(topic: str, fields: Any) -> Message | Reject:
-    problem = check_fields(topic, fields)
+def _validated(topic: str, fields: Any, finite: bool = False) -> Message | Reject:
+    problem = check_fields(topic, fields, finite)
     if problem:
         return Reject(topic, *problem)
     return Message(topic, fields["t_ns"], MappingProxyType(fields))
@@ -151,8 +163,8 @@ def _validated(topic: str, fields: Any) -> Message | Reject:
 
 def parse(topic: str, data: bytes | str) -> Message | Reject:
     """Decode and validate one message without stream checks (time order, duplicates)."""
-    fields = _parse_json(topic, data)
-    return fields if isinstance(fields, Reject) else _validated(topic, fields)
+    parsed = _parse_json(topic, data)
+    return parsed if isinstance(parsed, Reject) else _validated(topic, *parsed)
 
 
 class Decoder:
@@ -177,15 +189,15 @@ class Decoder:
 
     def decode(self, topic: str, data: bytes | str) -> Message | Reject:
         """Decode, validate and check one message of ``topic`` received as JSON."""
-        fields = _parse_json(topic, data)
-        return self._count(fields if isinstance(fields, Reject) else self._checked(topic, fields))
+        parsed = _parse_json(topic, data)
+        return self._count(parsed if isinstance(parsed, Reject) else self._checked(topic, *parsed))
 
     def accept(self, topic: str, fields: Any) -> Message | Reject:
         """Validate and check an already parsed message (importers, generators)."""
         return self._count(self._checked(topic, fields))
 
-    def _checked(self, topic: str, fields: Any) -> Message | Reject:
-        result = _validated(topic, fields)
+    def _checked(self, topic: str, fields: Any, finite: bool = False) -> Message | Reject:
+        result = _validated(topic, fields, finite)
         return self._check_time(result) if isinstance(result, Message) else result
 
     def _count(self, result: Message | Reject) -> Message | Reject:
