@@ -152,8 +152,8 @@ class StepRecord(NamedTuple):
     tob_grad: np.ndarray
     mode: str
     surface_t_ns: tuple[int, ...]
-    # bit-speed variance the smoothed estimate adds: the spread between samples when the
-    # surface rate cannot resolve stick-slip (as the real-time estimate, ``_estimate``)
+    # the bit speed's spread between samples when the surface rate cannot resolve
+    # stick-slip, for the smoothed estimate's variance (``bit_variance``)
     bit_var_unresolved: float = 0.0
 
 
@@ -686,11 +686,7 @@ class Filter:
         }
         own = windows.get(SURFACE, Innovation(0.0, 0, 0.0, 0))
         resolved = self.resolves(state)
-        var = max(float(p[ib, ib]), 0.0)  # type: ignore[index]
-        if not resolved:
-            # samples too sparse to place the bit in its cycle: the estimate is the model's
-            # prediction, and its spread between samples belongs to its uncertainty
-            var += state.bit_spread
+        var = bit_variance(float(p[ib, ib]), 0.0 if resolved else state.bit_spread)  # type: ignore[index]
         return BitEstimate(
             t_ns=s.t_ns,
             bit_rpm=float(xa[ib]) / RAD_S_PER_RPM,  # type: ignore[index]
@@ -708,6 +704,17 @@ class Filter:
         """Whether the surface rate can resolve stick-slip (about ten samples a cycle)."""
         interval = state.surface_interval_s
         return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
+
+
+def bit_variance(p_bit: float, spread: float) -> float:
+    """Variance of a bit-speed estimate: the filter's (or smoother's) ``p_bit``, or, when
+    the surface samples are too sparse to place the bit in its stick-slip cycle, the
+    spread of the predicted bit speed between samples if that is larger. With the phase
+    lost, the error about the prediction is as large as the cycle's own spread; the
+    covariance already holds the part of that spread the filter accounts for, so the two
+    are not added (on 1 Hz field logs, seeds 1-8, their sum gave a mean z^2 of 0.45-0.73,
+    the larger of the two 0.65-1.02)."""
+    return max(p_bit, spread, 0.0)
 
 
 def _order(s: Sample) -> tuple[float, str]:

@@ -34,7 +34,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from scipy.linalg.lapack import dposv
 
-from twin.estimate.filter import StepRecord
+from twin.estimate.filter import StepRecord, bit_variance
 from twin.units import RAD_S_PER_RPM
 
 
@@ -135,7 +135,7 @@ class FixedLagSmoother:
                     tob = r.tob_nm + float(r.tob_grad @ (x_s - rec_prev.x_post))
                     tob_var = float(r.tob_grad @ p_s @ r.tob_grad)
                 w = float(pas.xs[j][self.ib]) / RAD_S_PER_RPM
-                w_var = max(float(pas.ps[j][self.ib, self.ib]), 0.0) + r.bit_var_unresolved
+                w_var = bit_variance(float(pas.ps[j][self.ib, self.ib]), r.bit_var_unresolved)
                 w_std = math.sqrt(w_var) / RAD_S_PER_RPM
                 for t_ns in r.surface_t_ns:
                     out.append(
