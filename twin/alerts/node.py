@@ -88,7 +88,7 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
     t_s = msg.t_ns * 1e-9
     f = msg.fields
     if msg.topic == "surface":
-        return evolve(st, op=st.op.surface(t_s, dict(f), s.operating)), []
+        return evolve(st, op=st.op.surface(t_s, f, s.operating)), []
     op = st.op
     speed = tob = None
     stick: float | None = None

@@ -9,7 +9,9 @@ the reference operating point; it marks the time from which both detectors start
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from twin.alerts import evolve
 from twin.units import RAD_S_PER_RPM
@@ -63,19 +65,19 @@ class Operating:
             return self.wob_surface_n.value
         return self.wob_downhole_n.value
 
-    def surface(self, t_s: float, fields: dict, s: OperatingSettings) -> Operating:
-        op = self
-        if fields.get("setpoint_rpm") is not None:
-            op = evolve(op, setpoint_rad_s=fields["setpoint_rpm"] * RAD_S_PER_RPM)
-        op = evolve(op, top_rad_s=op.top_rad_s.update(t_s, fields["rpm"] * RAD_S_PER_RPM, s.tau_s))
-        if fields.get("wob_n") is not None:
-            op = evolve(op, wob_surface_n=op.wob_surface_n.update(t_s, fields["wob_n"], s.tau_s))
-        if fields.get("rop_m_h") is not None:
-            rop = fields["rop_m_h"] / M_H_PER_M_S
-            op = evolve(op, rop_m_s=op.rop_m_s.update(t_s, rop, s.tau_s))
-        if fields.get("bit_depth_m") is not None:
-            op = evolve(op, depth_m=float(fields["bit_depth_m"]))
-        return op.checked(t_s, s)
+    def surface(self, t_s: float, fields: Mapping[str, Any], s: OperatingSettings) -> Operating:
+        new: dict[str, Any] = {
+            "top_rad_s": self.top_rad_s.update(t_s, fields["rpm"] * RAD_S_PER_RPM, s.tau_s)
+        }
+        if (setpoint := fields.get("setpoint_rpm")) is not None:
+            new["setpoint_rad_s"] = setpoint * RAD_S_PER_RPM
+        if (wob := fields.get("wob_n")) is not None:
+            new["wob_surface_n"] = self.wob_surface_n.update(t_s, wob, s.tau_s)
+        if (rop := fields.get("rop_m_h")) is not None:
+            new["rop_m_s"] = self.rop_m_s.update(t_s, rop / M_H_PER_M_S, s.tau_s)
+        if (depth := fields.get("bit_depth_m")) is not None:
+            new["depth_m"] = float(depth)
+        return evolve(self, **new).checked(t_s, s)
 
     def downhole_wob(self, t_s: float, wob_n: float, s: OperatingSettings) -> Operating:
         op = evolve(self, wob_downhole_n=self.wob_downhole_n.update(t_s, wob_n, s.tau_s))
