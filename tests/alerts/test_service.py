@@ -1,5 +1,6 @@
 """``twin alerts`` as a Zenoh service against a real router: replayed log in, alerts out,
-liveliness, health, and bad input that does not stop it (real subprocesses, loopback)."""
+liveliness, health, and bad input that does not stop it (real subprocesses, loopback);
+its worker under a backlog (in process, a Zenoh peer of its own on loopback)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ import zenoh
 
 from replay import codec
 from replay.zenoh_io import ZenohSettings, open_session
+from twin.alerts.node import NodeConfig
+from twin.alerts.service import AlertService
 from twin.data import rig_path
 
 Service = Any  # tests/conftest.py's Service
@@ -109,4 +112,65 @@ def test_service_alerts_on_a_replayed_log(
     finally:
         for s in subs:
             s.undeclare()
+        session.close()
+
+
+def _surface_payloads(n: int) -> list[bytes]:
+    t0 = 1_704_067_200_000_000_000
+    return [
+        codec.encode(
+            "surface",
+            {
+                "t_ns": t0 + i * 20_000_000,
+                "rpm": 60.0,
+                "torque_nm": 10.0,
+                "wob_n": 30.0,
+                "bit_depth_m": 100.0,
+                "rop_m_h": 5.0,
+            },
+        )
+        for i in range(n)
+    ]
+
+
+def test_a_backlog_holds_off_neither_health_nor_a_stop() -> None:
+    """The worker takes the queue a batch at a time: health goes out while a backlog is
+    worked off, and a stop works off what is queued for a bounded time, counting the rest."""
+    payloads = _surface_payloads(90_000)  # several seconds of work for the node
+    session = open_session(ZenohSettings("peer", listen=("tcp/127.0.0.1:0",)))
+    health: list[dict] = []
+    sub = session.declare_subscriber(
+        "drill/backlog/health/alerts", lambda s: health.append(json.loads(s.payload.to_bytes()))
+    )
+    said: list[str] = []
+    svc = AlertService(session, "backlog", NodeConfig(), say=said.append, stop_drain_s=0.5)
+    for p in payloads:
+        svc.enqueue("surface", p)
+    stop = threading.Event()
+    worker = threading.Thread(target=lambda: svc.run(stop))
+    try:
+        worker.start()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            busy = [h for h in health if h["counters"].get("queue_len", 0) > 0]
+            if len(busy) >= 2:
+                break
+            time.sleep(0.05)
+        assert len(busy) >= 2, health  # health every second, the backlog still there
+        t_stop = time.monotonic()
+        stop.set()
+        worker.join(timeout=10)
+        assert not worker.is_alive()
+        assert time.monotonic() - t_stop < 0.5 + 2.0  # the drain budget, and a batch
+        final = health[-1]
+        c = final["counters"]
+        assert final["status"] == "finished"
+        assert c["unprocessed_at_stop"] > 0 and c["queue_len"] == c["unprocessed_at_stop"]
+        assert c["received"] + c["unprocessed_at_stop"] == len(payloads)
+        assert any("not worked off" in s for s in said)
+    finally:
+        stop.set()
+        if worker.is_alive():
+            worker.join(timeout=10)
+        sub.undeclare()
         session.close()

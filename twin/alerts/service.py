@@ -12,7 +12,10 @@ has no input, ``stale: true``) is counted (``stale_bit_state``) and not stepped:
 no new information about the bit. Sequence numbers of the inputs (attachments) reveal
 samples lost on the way (``missed_<topic>``, ``replay.sequence.SequenceTracker``), a
 router restart for instance, after which the Zenoh client reconnects by itself. Under
-systemd the worker loop sends the watchdog keep-alive.
+systemd the worker loop sends the watchdog keep-alive. The worker takes at most ``BATCH``
+samples at a time, so a backlog never holds off the keep-alive, the health or a stop; on
+a stop it works off what is queued for at most ``STOP_DRAIN_S`` and counts what is left
+(``unprocessed_at_stop``).
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ SERVICE = "alerts"
 INPUTS = (BIT_STATE.name, SURFACE.name, DOWNHOLE.name)
 QUEUE_SIZE = 100_000
 HEALTH_EVERY_S = 1.0
+BATCH = 256
+STOP_DRAIN_S = 5.0
 
 
 class AlertService:
@@ -53,6 +58,7 @@ class AlertService:
         say: Callable[[str], None] = print,
         queue_size: int = QUEUE_SIZE,
         notifier: SystemdNotifier | None = None,
+        stop_drain_s: float = STOP_DRAIN_S,
     ) -> None:
         self._session = session
         self._rig = rig_id
@@ -68,6 +74,7 @@ class AlertService:
         self._notifier = notifier or SystemdNotifier.from_env()
         self._seq = SequenceTracker()
         self._lag_s = 0.0
+        self._stop_drain_s = stop_drain_s
 
     @property
     def state(self) -> NodeState:
@@ -76,14 +83,19 @@ class AlertService:
     def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
         def on_sample(sample: zenoh.Sample) -> None:
             att = sample.attachment
-            self._seq.see(topic, decode_seq(None if att is None else att.to_bytes()))
-            with self._ready:
-                if len(self._queue) == self._queue.maxlen:
-                    self._counters["dropped"] += 1
-                self._queue.append((topic, sample.payload.to_bytes(), time.monotonic()))
-                self._ready.notify()
+            self.enqueue(topic, sample.payload.to_bytes(), None if att is None else att.to_bytes())
 
         return on_sample
+
+    def enqueue(self, topic: str, payload: bytes, attachment: bytes | None = None) -> None:
+        """A received sample (all a Zenoh callback does): sequence number counted, payload
+        queued for the worker (the oldest dropped and counted when the queue is full)."""
+        self._seq.see(topic, decode_seq(attachment))
+        with self._ready:
+            if len(self._queue) == self._queue.maxlen:
+                self._counters["dropped"] += 1
+            self._queue.append((topic, payload, time.monotonic()))
+            self._ready.notify()
 
     def run(self, stop: threading.Event) -> dict[str, int]:
         s = self._session
@@ -111,8 +123,13 @@ class AlertService:
                     health.put(codec.encode(HEALTH.name, self.health("ok")))
                     next_health = time.monotonic() + HEALTH_EVERY_S
             self._notifier.stopping()
-            for topic, payload, _ in self._take(wait_s=0.0):
-                self.handle(topic, payload, pub)
+            deadline = time.monotonic() + self._stop_drain_s
+            while time.monotonic() < deadline and (items := self._take(wait_s=0.0)):
+                for topic, payload, _ in items:
+                    self.handle(topic, payload, pub)
+            if self._queue:
+                self._counters["unprocessed_at_stop"] = len(self._queue)
+                self._say(f"stopped with {len(self._queue)} samples not worked off")
             health.put(codec.encode(HEALTH.name, self.health("finished")))
         finally:
             token.undeclare()
@@ -123,12 +140,12 @@ class AlertService:
         return dict(self._counters)
 
     def _take(self, wait_s: float = 0.1) -> list[tuple[str, bytes, float]]:
+        """Up to ``BATCH`` queued samples, oldest first, waiting up to ``wait_s`` for one."""
         with self._ready:
             if not self._queue and wait_s > 0:
                 self._ready.wait(wait_s)
-            items = list(self._queue)
-            self._queue.clear()
-        return items
+            q = self._queue
+            return [q.popleft() for _ in range(min(len(q), BATCH))]
 
     def handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
         """One input sample, in the worker: decode, step the node, publish its alerts."""
@@ -158,6 +175,7 @@ class AlertService:
             status = "degraded"
         counters = {**self._counters, **self._seq.counts()}
         counters["notify_errors"] = self._notifier.errors
+        counters["queue_len"] = len(self._queue)
         return {
             "t_ns": time.time_ns(),
             "service": SERVICE,
