@@ -42,6 +42,8 @@ from replay.topics import HEALTH, alive_key, decode_seq, key, meta_key, rig_keys
 from replay.zenoh_io import json_encoding
 
 RECORDER_SERVICE = "recorder"
+BATCH = 256  # samples written between two looks at the chunk timer, health and stop
+IDLE_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -171,8 +173,8 @@ class Recorder:
         next_health = time.monotonic()
         try:
             while not stop.is_set():
-                with contextlib.suppress(queue.Empty):
-                    self._dispatch(self._queue.get(timeout=0.1))
+                for item in self._take():
+                    self._dispatch(item)
                 if self._writer is not None:
                     self._writer.flush_idle(self._s.max_chunk_s)
                 if tick:
@@ -209,6 +211,18 @@ class Recorder:
         if lost:
             fields["message"] = f"{lost} samples lost on the way (sequence numbers)"
         return fields
+
+    def _take(self) -> list[_Sample | _MetaReply]:
+        """Up to ``BATCH`` queued items; none after ``IDLE_S`` when the queue is empty. A
+        recorder keeps no latency: a short sleep costs one wake-up, where waiting on the
+        queue costs a thread switch per sample (thousands a second from a busy rig)."""
+        items: list[_Sample | _MetaReply] = []
+        with contextlib.suppress(queue.Empty):
+            while len(items) < BATCH:
+                items.append(self._queue.get_nowait())
+        if not items:
+            time.sleep(IDLE_S)
+        return items
 
     def _drain(self) -> None:
         while True:
