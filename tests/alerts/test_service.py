@@ -118,8 +118,7 @@ def test_service_alerts_on_a_replayed_log(
 def _surface_payloads(n: int) -> list[bytes]:
     t0 = 1_704_067_200_000_000_000
     return [
-        codec.encode(
-            "surface",
+        codec.dumps(
             {
                 "t_ns": t0 + i * 20_000_000,
                 "rpm": 60.0,
@@ -136,14 +135,21 @@ def _surface_payloads(n: int) -> list[bytes]:
 def test_a_backlog_holds_off_neither_health_nor_a_stop() -> None:
     """The worker takes the queue a batch at a time: health goes out while a backlog is
     worked off, and a stop works off what is queued for a bounded time, counting the rest."""
-    payloads = _surface_payloads(90_000)  # several seconds of work for the node
+    payloads = _surface_payloads(200_000)  # several seconds of work for the node
     session = open_session(ZenohSettings("peer", listen=("tcp/127.0.0.1:0",)))
     health: list[dict] = []
     sub = session.declare_subscriber(
         "drill/backlog/health/alerts", lambda s: health.append(json.loads(s.payload.to_bytes()))
     )
     said: list[str] = []
-    svc = AlertService(session, "backlog", NodeConfig(), say=said.append, stop_drain_s=0.5)
+    svc = AlertService(
+        session,
+        "backlog",
+        NodeConfig(),
+        say=said.append,
+        queue_size=len(payloads),
+        stop_drain_s=0.2,
+    )
     for p in payloads:
         svc.enqueue("surface", p)
     stop = threading.Event()
@@ -161,7 +167,7 @@ def test_a_backlog_holds_off_neither_health_nor_a_stop() -> None:
         stop.set()
         worker.join(timeout=10)
         assert not worker.is_alive()
-        assert time.monotonic() - t_stop < 0.5 + 2.0  # the drain budget, and a batch
+        assert time.monotonic() - t_stop < 0.2 + 2.0  # the drain budget, and a batch
         final = health[-1]
         c = final["counters"]
         assert final["status"] == "finished"

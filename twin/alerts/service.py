@@ -47,6 +47,7 @@ QUEUE_SIZE = 100_000
 HEALTH_EVERY_S = 1.0
 BATCH = 256
 STOP_DRAIN_S = 5.0
+IDLE_S = 0.01
 
 
 class AlertService:
@@ -67,7 +68,7 @@ class AlertService:
         self._queue: collections.deque[tuple[str, bytes, float]] = collections.deque(
             maxlen=queue_size
         )
-        self._ready = threading.Condition()
+        self._lock = threading.Lock()
         self._counters: Counter[str] = Counter()
         self._decoder = codec.Decoder()
         self._started = time.monotonic()
@@ -91,11 +92,10 @@ class AlertService:
         """A received sample (all a Zenoh callback does): sequence number counted, payload
         queued for the worker (the oldest dropped and counted when the queue is full)."""
         self._seq.see(topic, decode_seq(attachment))
-        with self._ready:
+        with self._lock:
             if len(self._queue) == self._queue.maxlen:
                 self._counters["dropped"] += 1
             self._queue.append((topic, payload, time.monotonic()))
-            self._ready.notify()
 
     def run(self, stop: threading.Event) -> dict[str, int]:
         s = self._session
@@ -124,7 +124,7 @@ class AlertService:
                     next_health = time.monotonic() + HEALTH_EVERY_S
             self._notifier.stopping()
             deadline = time.monotonic() + self._stop_drain_s
-            while time.monotonic() < deadline and (items := self._take(wait_s=0.0)):
+            while time.monotonic() < deadline and (items := self._take(idle_s=0.0)):
                 for topic, payload, _ in items:
                     self.handle(topic, payload, pub)
             if self._queue:
@@ -139,13 +139,16 @@ class AlertService:
             health.undeclare()
         return dict(self._counters)
 
-    def _take(self, wait_s: float = 0.1) -> list[tuple[str, bytes, float]]:
-        """Up to ``BATCH`` queued samples, oldest first, waiting up to ``wait_s`` for one."""
-        with self._ready:
-            if not self._queue and wait_s > 0:
-                self._ready.wait(wait_s)
+    def _take(self, idle_s: float = IDLE_S) -> list[tuple[str, bytes, float]]:
+        """Up to ``BATCH`` queued samples, oldest first; none after ``idle_s`` when the
+        queue is empty. Alerts are evaluated every 0.1 s of data: a short sleep costs one
+        wake-up, where a worker woken by each sample costs a thread switch per sample."""
+        with self._lock:
             q = self._queue
-            return [q.popleft() for _ in range(min(len(q), BATCH))]
+            items = [q.popleft() for _ in range(min(len(q), BATCH))]
+        if not items and idle_s > 0:
+            time.sleep(idle_s)
+        return items
 
     def handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
         """One input sample, in the worker: decode, step the node, publish its alerts."""
