@@ -9,9 +9,10 @@ samples/s, its filter taking 0.5-2 ms a sample). The full hour at 20x (``TWIN_SO
 overrides) is ``pytest -m slow tests/services/test_soak.py``; where the twin cannot keep
 up with 2000 samples/s its queue and latency grow and the test says so (on a two-core box
 it passes at 10x; at 20x it is at the edge, passing or not with the machine's speed).
-Measured figures, the cores each process used among them, are printed (``-s``). A surface sample either gives an estimate or is
-counted by the filter (``stale_surface``: behind the filter's time by more than the
-reorder window, which happens when the two streams arrive skewed under load).
+Measured figures, the cores each process used among them, are printed (``-s``). A
+surface sample either gives an estimate or is counted by the filter (``stale_surface``:
+behind the filter's time by more than the reorder window, which happens when the two
+streams arrive skewed under load).
 """
 
 from __future__ import annotations
