@@ -335,8 +335,14 @@ def test_services_alive_and_counting_after_a_drawn_batch_through_the_router(
     def draw(batch, data) -> None:  # one drawn batch, with every bad kind appended
         feed = Feed(streams)
         full = [*batch, *((t, k) for t in ("surface", "downhole", "bit_state") for k in KINDS)]
+        # blocking, as the replay: a 2 MB sample behind the twin's estimates must not be
+        # dropped by the router on a busy link (it would be counted missed, not rejected)
         pubs = {
-            t: lst.session.declare_publisher(key(rig, t))
+            t: lst.session.declare_publisher(
+                key(rig, t),
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
             for t in ("surface", "downhole", "bit_state")
         }
         for i, (topic, kind) in enumerate(full):
