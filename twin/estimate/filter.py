@@ -396,7 +396,7 @@ class Filter:
         if not names:
             return steady
         t_ref = self._static_torque(steady[1], wob_n)
-        var = self._channel_var(s.stream, tuple(names), max(abs(u), 1.0), t_ref)
+        var = _channel_var(self._measured(s.stream, tuple(names)), max(abs(u), 1.0), t_ref)
         z = np.array([s.values[c] for c in names])
 
         def misfit(xa: np.ndarray) -> float:
@@ -572,10 +572,11 @@ class Filter:
             state = state.evolve(bit_spread=spread)
         if not names:
             return state.evolve(acc=acc), 0.0, 0
-        rows, h, hu, *_ = self._measured(s.stream, tuple(names))
+        measured = self._measured(s.stream, tuple(names))
+        rows, h, hu = measured[:3]
         z = np.array([s.values[c] for c in names])
         xa, p = state.xa, state.p
-        r_diag = self._channel_var(s.stream, tuple(names), state.w_ref_rad_s, state.t_ref_nm)
+        r_diag = _channel_var(measured, state.w_ref_rad_s, state.t_ref_nm)
         if count and mean is not None:
             # box-averaged channels: innovation against the mean along the trajectory since
             # the stream's last sample, and its spread added to the noise
@@ -647,14 +648,6 @@ class Filter:
             self._measured_cache[stream, names] = found
         return found
 
-    def _channel_var(
-        self, stream: str, names: tuple[str, ...], w_ref_rad_s: float, t_ref_nm: float
-    ) -> np.ndarray:
-        """Noise variance of each channel: the sensor's plus the modelling error, a fraction
-        of the reference speed (speed channels) or torque (torque channels)."""
-        *_, sensor_var, of_speed, of_torque = self._measured(stream, names)
-        return sensor_var + (of_speed * w_ref_rad_s + of_torque * t_ref_nm) ** 2
-
     def _health(self, state: FilterState, stream: str) -> tuple[FilterState, str]:
         """Finite covariance and NIS consistency; a problem names itself."""
         p = state.p
@@ -704,6 +697,16 @@ class Filter:
         """Whether the surface rate can resolve stick-slip (about ten samples a cycle)."""
         interval = state.surface_interval_s
         return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
+
+
+def _channel_var(
+    measured: tuple[np.ndarray, ...], w_ref_rad_s: float, t_ref_nm: float
+) -> np.ndarray:
+    """Noise variance of each channel of a ``Filter._measured`` set: the sensor's plus the
+    modelling error, a fraction of the reference speed (speed channels) or torque (torque
+    channels)."""
+    *_, sensor_var, of_speed, of_torque = measured
+    return sensor_var + (of_speed * w_ref_rad_s + of_torque * t_ref_nm) ** 2
 
 
 def bit_variance(p_bit: float, spread: float) -> float:
