@@ -42,23 +42,25 @@ def rss_mb(pid: int) -> float:
             break
     else:
         raise AssertionError(f"no VmRSS for pid {pid}")
-    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
-    return own + sum(rss_mb(int(c)) for c in children)
+    return own + sum(rss_mb(c) for c in _children(pid))
+
+
+def _own_cpu_s(pid: int) -> float:
+    """CPU time (user + system) of a process so far, its children left out."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def cpu_s(pid: int) -> float:
-    """CPU time (user + system) of a process with its child processes so far."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
-    return own + sum(cpu_s(int(c)) for c in children)
+    """CPU time of a process with its child processes so far."""
+    return _own_cpu_s(pid) + sum(cpu_s(c) for c in _children(pid))
 
 
 def cpu_by_process() -> dict[str, float]:
     """CPU time of this test (the listener) and of each ``twin`` command it started
     (router, run, alerts, record, replay), children included."""
     me = os.getpid()
-    out = {"listener": cpu_s(me) - sum(cpu_s(int(c)) for c in _children(me))}
+    out = {"listener": _own_cpu_s(me)}
     for c in _children(me):
         argv = Path(f"/proc/{c}/cmdline").read_bytes().split(b"\0")
         if len(argv) > 3 and argv[1:3] == [b"-m", b"twin"]:
