@@ -128,7 +128,18 @@ def _lookup(fields: dict[str, Any], path: str) -> Any:
 
 
 def dumps(fields: Mapping[str, Any]) -> bytes:
-    """Compact JSON of already validated fields."""
+    """Compact JSON of already validated fields; ValueError for NaN or infinity.
+
+    orjson writes NaN and infinity as ``null``, so a payload with a ``null`` in it (none of
+    the topics has a null field), or with a type only the standard encoder takes (numpy
+    scalars), is written again by the standard encoder, which refuses non-finite values.
+    """
+    try:
+        out = orjson.dumps(fields)
+        if b"null" not in out:
+            return out
+    except orjson.JSONEncodeError:
+        pass
     return json.dumps(dict(fields), separators=(",", ":"), allow_nan=False).encode("utf-8")
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -166,6 +167,39 @@ def test_encode_refuses_invalid_messages_naming_the_field() -> None:
         codec.encode("surface", {**SAMPLES["surface"], "wob_n": -5.0})
     with pytest.raises(MessageError, match="non_finite"):
         codec.encode("downhole", {**SAMPLES["downhole"], "rpm": float("nan")})
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    fields=st.dictionaries(
+        st.text(max_size=5),
+        st.recursive(
+            st.one_of(
+                st.none(), st.booleans(), st.floats(), st.integers(-(2**63), 2**63), st.text()
+            ),
+            lambda inner: (
+                st.lists(inner, max_size=3) | st.dictionaries(st.text(), inner, max_size=3)
+            ),
+            max_leaves=8,
+        ),
+    )
+)
+def test_dumps_writes_what_the_standard_encoder_does(fields: dict) -> None:  # type: ignore[type-arg]
+    """Two routes: the fast encoder's payload parses to what the standard encoder's does,
+    and both refuse a NaN or infinity anywhere (the fast one would write it as null)."""
+    try:
+        reference = json.dumps(fields, allow_nan=False)
+    except ValueError:
+        with pytest.raises(ValueError, match="JSON compliant"):
+            codec.dumps(fields)
+        return
+    assert json.loads(codec.dumps(fields)) == json.loads(reference)
+
+
+def test_dumps_takes_numpy_floats() -> None:
+    assert json.loads(codec.dumps({"rpm": np.float64(1.5), "n": 3})) == {"rpm": 1.5, "n": 3}
+    with pytest.raises(ValueError):
+        codec.dumps({"innovation": {"nis": np.float64("inf")}})
 
 
 @settings(max_examples=300, deadline=None)
