@@ -1,7 +1,8 @@
 """Soak: two 50 Hz streams (surface and downhole) replayed through the router, the twin,
 the alert node and the recorder. Nothing is lost without being counted, resident memory
-does not grow, and the end-to-end latency (surface sample in, its estimate out) stays what
-it was at the start.
+does not grow, and the end-to-end latency (surface sample in, its estimate out, both as the
+recorder received them) stays what it was at the start. Only health (1 Hz) goes to the
+test itself, so the box carries the services and nothing else of size.
 
 The default run replays ``TWIN_SOAK_S`` s of data (60 unless set) at ``TWIN_SOAK_RATE``x
 (3 unless set: below what the twin sustains on a loaded two-core CI box, about 500
@@ -27,6 +28,7 @@ import numpy as np
 import pytest
 
 from replay.generator import GenerateSettings, generate
+from replay.mcaplog import read_log
 from replay.topics import key
 
 MEMORY_GROWTH_LIMIT_MB = 50.0
@@ -85,6 +87,23 @@ def lost_of(text: str) -> dict[str, int]:
     return {k: int(v) for k, v in (i.split() for i in (m.group(1) or "").split(", ") if i)}
 
 
+def latencies_s(out: Path) -> np.ndarray:
+    """End-to-end latency of each estimate in arrival order: its surface sample's receipt
+    at the recorder to its own (the recorder writes the receive time as publish time and
+    the message's stamp as log time); stale estimates, stamped later, are left out."""
+    messages = [m for f in sorted(out.glob("*.mcap")) for m in read_log(f).messages]
+    surface_at = {m.log_time_ns: m.publish_time_ns for m in messages if m.topic == "surface"}
+    return 1e-9 * np.array(
+        [
+            m.publish_time_ns - surface_at[m.log_time_ns]
+            for m in messages
+            if m.topic == "bit_state"
+            and m.log_time_ns in surface_at
+            and not json.loads(m.data).get("stale")
+        ]
+    )
+
+
 def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> None:  # type: ignore[no-untyped-def]
     rig = "soak"
     log = tmp_path / "soak.mcap"
@@ -98,13 +117,16 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     alerts = fleet.alerts(rig, endpoint)
     rec = fleet.record(rig, endpoint, tmp_path / "rec")
     services = {"twin": twin, "alerts": alerts, "record": rec}
-    recorder_health = key(rig, "health", service="recorder")
+    # the listener takes health only (1 Hz): latency comes from the recording
     lst = fleet.listen(
-        endpoint, {**fleet.keys(rig), "surface": key(rig, "surface"), "record": recorder_health}
+        endpoint, {n: key(rig, "health", service=n) for n in ("twin", "alerts", "recorder")}
     )
     replay = fleet.replay(log, rig, endpoint, rate)
 
-    lst.wait("the first estimate", lambda: bool(lst.items("bit_state")), 30)
+    def estimating() -> bool:
+        return fleet.counters(lst.last_json("twin")).get("estimates", 0) > 0
+
+    lst.wait("the first estimate", estimating, 30)
     first_s = time.monotonic()
     rss0 = {n: rss_mb(s.proc.pid) for n, s in services.items()}
     cpu0 = cpu_by_process()
@@ -130,22 +152,14 @@ def soak(fleet, endpoint: str, tmp_path: Path, duration_s: float, rate: str) -> 
     rss1 = {n: rss_mb(s.proc.pid) for n, s in services.items()}
     cpu1.update(cpu_by_process())
     cores = {n: round((cpu1[n] - cpu0.get(n, 0.0)) / twin_s, 2) for n in cpu1}
-    backlog = fleet.counters(lst.last_json("record")).get("queue_len")  # recorder, as rss1
+    backlog = fleet.counters(lst.last_json("recorder")).get("queue_len")  # recorder, as rss1
     for n in ("twin", "alerts"):
         assert services[n].stop() == 0, services[n].output  # final health: published totals
     assert rec.stop() == 0, rec.output
     final = {n: lst.last_json(n) for n in ("twin", "alerts")}
     recorded, lost = counts_of(rec.output, "recorded"), lost_of(rec.output)
 
-    # end-to-end latency: a surface sample at the listener -> its estimate at the listener
-    surface_at = {json.loads(g.payload)["t_ns"]: g.recv_s for g in lst.items("surface")}
-    lat = np.array(
-        [
-            g.recv_s - surface_at[m["t_ns"]]
-            for g in lst.items("bit_state")
-            if not (m := g.json()).get("stale") and m["t_ns"] in surface_at
-        ]
-    )
+    lat = latencies_s(tmp_path / "rec")
     tenth = max(len(lat) // 10, 1)
     p99_first, p99_last = np.percentile(lat[:tenth], 99), np.percentile(lat[-tenth:], 99)
     # the twin's own processing time per sample (p99 over its last 2000), health by health
