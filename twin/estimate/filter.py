@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 from filterpy.kalman import predict
@@ -40,6 +40,8 @@ from twin.physics.base import BitContext
 from twin.sim.linear import KINEMATIC, TORQUE
 from twin.sim.simulator import StepState
 from twin.units import RAD_S_PER_RPM
+
+T = TypeVar("T")
 
 SURFACE = "surface"
 DOWNHOLE = "downhole"
@@ -245,7 +247,6 @@ class Filter:
         self._g_u = process.stepper.disc.g_u0
         n_dyn = process.lin.twist_index
         self._speed_rows = np.arange(n_dyn)
-        self._diag = np.arange(self.n) * (self.n + 1)  # flat indices of the diagonal
         # shape of the white bit-torque noise after the step (``_q``)
         nx = process.n_x
         self._gg = np.zeros((self.n, self.n))
@@ -265,6 +266,10 @@ class Filter:
                     model = (math.hypot(c.model_error, c.lumping_error * lumped), False)
                 self._noise[stream, channel] = (sensor**2, *model)
         self._measured_cache: dict[tuple[str, tuple[str, ...]], tuple[np.ndarray, ...]] = {}
+        # noise of the last reference speed and torque seen, per channel set and for the
+        # process (they change only while the top speed first rises)
+        self._noise_memo = _LastCall()
+        self._q_memo = _LastCall()
 
     # ----------------------------------------------------------------- messages
 
@@ -437,17 +442,20 @@ class Filter:
         )
 
     def _q(self, state: FilterState) -> tuple[np.ndarray, np.ndarray]:
-        """Process noise entering before the step (its diagonal: node speeds, scale,
-        offset; a held bit absorbs it) and after it (white bit torque: what the law gets
-        wrong, also whether the bit is held at all, so a measured bit speed can break a
-        wrong stick)."""
+        """Process noise entering before the step (diagonal: node speeds, scale, offset;
+        a held bit absorbs it) and after it (white bit torque: what the law gets wrong,
+        also whether the bit is held at all, so a measured bit speed can break a wrong
+        stick). Neither array is to be changed in place (they are reused)."""
+        return self._q_memo(None, (state.w_ref_rad_s, state.t_ref_nm), self._q_of)
+
+    def _q_of(self, w_ref_rad_s: float, t_ref_nm: float) -> tuple[np.ndarray, np.ndarray]:
         c, dt, proc = self.config, self.config.dt_s, self.process
         before = np.zeros(self.n)
-        before[self._speed_rows] = (c.q_speed * state.w_ref_rad_s) ** 2 * dt
+        before[self._speed_rows] = (c.q_speed * w_ref_rad_s) ** 2 * dt
         before[proc.i_scale] = c.q_scale**2 * dt
-        before[proc.i_offset] = (c.q_offset * state.t_ref_nm) ** 2 * dt
-        after = self._gg * (c.q_bit_torque * state.t_ref_nm) ** 2 / dt
-        return before, after
+        before[proc.i_offset] = (c.q_offset * t_ref_nm) ** 2 * dt
+        after = self._gg * (c.q_bit_torque * t_ref_nm) ** 2 / dt
+        return np.diag(before), after
 
     def _mode(self, state: FilterState, t_s: float) -> str:
         fused = t_s - state.last_downhole_s <= self.config.fused_timeout_s
@@ -493,8 +501,7 @@ class Filter:
                 state.wob_n,  # type: ignore[arg-type]
             )
             p_old = state.p
-            p_in = p_old.copy()  # type: ignore[union-attr]
-            p_in.flat[self._diag] += q_before
+            p_in = p_old + q_before  # type: ignore[operator]
             # F's bit row is zero in stick: the hold torque takes up the noise before it
             _, p = predict(state.xa, p_in, f, q_after)
             acc = _accumulate(acc, self.process, xa, u1)
@@ -561,7 +568,7 @@ class Filter:
     def _update(self, state: FilterState, s: Sample) -> tuple[FilterState, float, int]:
         """Kalman update with the sample's channels (linear); returns its NIS and dof."""
         proc = self.process
-        names = [c for c in s.values if c in proc.channels]
+        names = tuple(s.values)  # ``sample`` keeps the channels the model has
         count, mean, sq = state.acc.get(s.stream, (0, None, None))
         acc = dict(state.acc)
         acc.pop(s.stream, None)
@@ -572,17 +579,21 @@ class Filter:
             state = state.evolve(bit_spread=spread)
         if not names:
             return state.evolve(acc=acc), 0.0, 0
-        measured = self._measured(s.stream, tuple(names))
+        measured = self._measured(s.stream, names)
         rows, h, hu = measured[:3]
         z = np.array([s.values[c] for c in names])
         xa, p = state.xa, state.p
-        r_diag = _channel_var(measured, state.w_ref_rad_s, state.t_ref_nm)
+        r_diag = self._noise_memo(
+            (s.stream, names),
+            (state.w_ref_rad_s, state.t_ref_nm),
+            lambda w_ref, t_ref: _channel_var(measured, w_ref, t_ref),
+        )
         if count and mean is not None:
             # box-averaged channels: innovation against the mean along the trajectory since
             # the stream's last sample, and its spread added to the noise
             pred = mean[rows] / count
             var = sq[rows] / count - pred**2
-            r_diag += np.maximum(var, 0.0)
+            r_diag = r_diag + np.maximum(var, 0.0)
         else:
             pred = h @ xa + hu * state.u  # type: ignore[operator]
         y = z - pred
@@ -603,10 +614,11 @@ class Filter:
             nis = float(y @ sol[:, -1])
             x_new = xa + k @ y  # type: ignore[operator]
             # Joseph form (I - K H) P (I - K H)^T + K R K^T, each factor I - K H applied
-            # as a rank-m update (H P = (P H^T)^T, P symmetric): 4 m n^2 operations
-            # instead of the 2 n^3 of two full products
+            # as a rank-m update (H P = (P H^T)^T, P symmetric), the last two terms
+            # joined: A - (A H^T - K R) K^T with A = (I - K H) P, R diagonal; 4 m n^2
+            # operations instead of the 2 n^3 of two full products
             ikh_p = p - k @ ph.T
-            p_new = ikh_p - (ikh_p @ h.T) @ k.T + (k * r_diag) @ k.T  # R diagonal
+            p_new = ikh_p - (ikh_p @ h.T - k * r_diag) @ k.T
         x_new, aux = self._stick_projection(x_new, state.aux)  # type: ignore[arg-type]
         window = state.nis.get(s.stream, _NO_WINDOW).add(nis, len(names), self.config.nis_window)
         nis_all = dict(state.nis)
@@ -697,6 +709,21 @@ class Filter:
         """Whether the surface rate can resolve stick-slip (about ten samples a cycle)."""
         interval = state.surface_interval_s
         return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
+
+
+class _LastCall:
+    """Memo of a function of a few floats, per key: the value for the arguments of the
+    key's last call (a filter's reference speed and torque settle early in a run)."""
+
+    def __init__(self) -> None:
+        self._last: dict[Any, tuple[tuple[float, ...], Any]] = {}
+
+    def __call__(self, key: Any, args: tuple[float, ...], compute: Callable[..., T]) -> T:
+        hit = self._last.get(key)
+        if hit is None or hit[0] != args:
+            hit = (args, compute(*args))
+            self._last[key] = hit
+        return hit[1]  # type: ignore[no-any-return]
 
 
 def _channel_var(

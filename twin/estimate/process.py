@@ -114,8 +114,9 @@ class ProcessModel:
         self._i_corr = len(self.stepper.effects) - 1
         disc = self.stepper.disc
         self._ad_bit = disc.ad[lin.bit_index].copy()
-        # F = F_linear + g_tob grad^T (module doc), g_tob zero on the augmented rows
-        self._g_tob_aug = np.concatenate((disc.g_tob, np.zeros(N_AUG)))
+        # F = F_linear + g_tob grad^T (module doc), g_tob zero on the augmented rows; a
+        # column, so the outer product is one broadcast multiplication
+        self._g_tob_col = np.concatenate((disc.g_tob, np.zeros(N_AUG)))[:, np.newaxis]
         self._hold_slope = -1.0 / float(disc.g_tob[lin.bit_index])  # dT_hold / dw_free
         # F's linear part (module doc), the bit-torque terms added per step
         self._f_linear = np.eye(self.n)
@@ -218,7 +219,7 @@ class ProcessModel:
         dt_dx = d_wfree * self._ad_bit
         dt_dx[ib] += d_w0
         grad = np.concatenate((dt_dx, (d_s, d_b)))
-        f = self._f_linear + np.outer(self._g_tob_aug, grad)
+        f = self._f_linear + self._g_tob_col * grad
         if s1.stuck:
             f[ib] = 0.0  # a held bit ends the step at rest, exactly
         x_new = np.concatenate((s1.x, xa[self.n_x :]))
