@@ -20,6 +20,7 @@ torque of the step depends on the state only through the free bit-speed predicti
 with the four partial derivatives taken by one-sided finite differences over the Stepper
 (four extra bit-torque evaluations, ``Stepper.bit_torque``, per slipping step, none of
 them a free prediction: w_free is perturbed directly, and w0, s and b leave it unchanged;
+the one in w_free reuses the law's evaluation at the step's start, ``Stepper.bit_law``;
 torques of distributed effects are held in the Jacobian). A held bit's torque is the hold torque
 w_free / b, so a step that ends in stick has dT/dw_free = 1/b and no other dependence (no
 extra evaluations).
@@ -201,15 +202,17 @@ class ProcessModel:
         ib = self.bit_index
         x_free = stepper.free_prediction(s, t_s, u0, u1)
         w_free = float(x_free[ib])
-        s1, out = stepper.finish_step(s, x_free, t_s, wob_n)
+        law = stepper.bit_law(s, t_s, wob_n)
+        s1, out = stepper.finish_step(s, x_free, t_s, wob_n, law)
         t_base = out.tob_nm
         if s1.stuck:
             # held: the torque is the hold torque w_free / b, whatever w0, s and b are
             d_wfree, d_w0, d_s, d_b = self._hold_slope, 0.0, 0.0, 0.0
         else:
             # w0, s and b leave the free prediction as it is: only the bit torque is redone
+            # (w_free alone leaves the law's evaluation at the start as it is)
             hw = 1e-6 * max(1.0, abs(s.omega_bit_rad_s))
-            d_wfree = (stepper.bit_torque(s, w_free + hw, t_s, wob_n)[0] - t_base) / hw
+            d_wfree = (stepper.bit_torque(s, w_free + hw, t_s, wob_n, law)[0] - t_base) / hw
             w_pert = _with_omega(s, s.omega_bit_rad_s + hw)
             d_w0 = (stepper.bit_torque(w_pert, w_free, t_s, wob_n)[0] - t_base) / hw
             hs = 1e-6

@@ -196,6 +196,17 @@ class StepState(NamedTuple):
     z_eff: tuple[State, ...]
 
 
+class BitLaw(NamedTuple):
+    """The bit's law and effects evaluated at the start of a step, before its free
+    prediction is known: the context, the static torque and, for a slipping bit, the
+    kinetic torque linearized about its speed (sign, speed, torque, slope); a stuck bit
+    takes its direction from the hold torque, so that part waits for ``bit_torque``."""
+
+    ctx: BitContext
+    t_static: float
+    slip: tuple[float, float, float, float] | None
+
+
 class StepOutput(NamedTuple):
     tob_nm: float  # bit torque held over the step
     wob_n: float  # WOB the bit saw (after effects)
@@ -285,12 +296,9 @@ class Stepper:
             x += disc.g_nodes @ self.node_torques(t_s, s.x, u0, s.z_eff)
         return x
 
-    def bit_torque(
-        self, s: StepState, w_free: float, t_s: float, wob_n: float
-    ) -> tuple[float, float, BitContext]:
-        """Bit torque held over the step, bit speed at its end and the bit's context, given
-        the free prediction ``w_free`` of the bit speed (module doc: hold, implicit slip)."""
-        bit, b = self.bit, self._b
+    def bit_law(self, s: StepState, t_s: float, wob_n: float) -> BitLaw:
+        """The law and effects at the start of a step from ``s`` (``BitLaw``)."""
+        bit = self.bit
         omega = s.omega_bit_rad_s
         z_law, z_eff = s.z_law, s.z_eff
         ctx = bit.context(
@@ -306,15 +314,37 @@ class Stepper:
             z_eff,
         )
         t_static = bit.static(ctx, z_law, z_eff)
+        slip = None if s.stuck else self._linearized(ctx, math.copysign(1.0, omega), omega, s)
+        return BitLaw(ctx, t_static, slip)
+
+    def _linearized(
+        self, ctx: BitContext, sgn: float, w0: float, s: StepState
+    ) -> tuple[float, float, float, float]:
+        """Kinetic torque about ``w0`` in the direction ``sgn``: (sgn, w0, T0, slope)."""
+        t0 = self.bit.kinetic(ctx, w0, s.z_law, s.z_eff)
+        h = max(1e-6, 1e-4 * abs(w0))
+        t1 = self.bit.kinetic(ctx, w0 + sgn * h, s.z_law, s.z_eff)
+        return sgn, w0, t0, max(-0.5 / self._b, (t1 - t0) * sgn / h)
+
+    def bit_torque(
+        self, s: StepState, w_free: float, t_s: float, wob_n: float, law: BitLaw | None = None
+    ) -> tuple[float, float, BitContext]:
+        """Bit torque held over the step, bit speed at its end and the bit's context, given
+        the free prediction ``w_free`` of the bit speed (module doc: hold, implicit slip).
+        ``law``: the step's ``bit_law`` when the caller has it (a filter's Jacobian takes
+        several free predictions from one start)."""
+        b = self._b
+        if law is None:
+            law = self.bit_law(s, t_s, wob_n)
+        ctx, t_static = law.ctx, law.t_static
         t_hold = w_free / b
         if s.stuck and abs(t_hold) <= t_static:
             return t_hold, 0.0, ctx
-        sgn = math.copysign(1.0, omega if not s.stuck else t_hold)
-        w0 = omega if not s.stuck else sgn * self._band
-        t0 = bit.kinetic(ctx, w0, z_law, z_eff)
-        h = max(1e-6, 1e-4 * abs(w0))
-        t1 = bit.kinetic(ctx, w0 + sgn * h, z_law, z_eff)
-        slope = max(-0.5 / b, (t1 - t0) * sgn / h)
+        if law.slip is not None:
+            sgn, w0, t0, slope = law.slip
+        else:  # breaking away: the hold torque gives the direction
+            sgn = math.copysign(1.0, t_hold)
+            sgn, w0, t0, slope = self._linearized(ctx, sgn, sgn * self._band, s)
         bs = b * slope
         theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
         w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
@@ -333,13 +363,13 @@ class Stepper:
         return self.finish_step(s, self.free_prediction(s, t_s, u0, u1), t_s, wob_n)
 
     def finish_step(
-        self, s: StepState, x: np.ndarray, t_s: float, wob_n: float
+        self, s: StepState, x: np.ndarray, t_s: float, wob_n: float, law: BitLaw | None = None
     ) -> tuple[StepState, StepOutput]:
         """The step from ``t_s`` given its free prediction ``x`` (``free_prediction``; taken
         over and completed in place): bit torque, bit state and memory at its end."""
         dt = self.dt_s
         ib = self.lin.bit_index
-        torque, w_new, ctx = self.bit_torque(s, float(x[ib]), t_s, wob_n)
+        torque, w_new, ctx = self.bit_torque(s, float(x[ib]), t_s, wob_n, law)
         x += self.disc.g_tob * torque
         x[ib] = w_new
         omega = s.omega_bit_rad_s
