@@ -21,9 +21,7 @@ systemd watchdog keep-alive).
 
 from __future__ import annotations
 
-import contextlib
 import json
-import queue
 import threading
 import time
 from collections import Counter
@@ -35,6 +33,7 @@ from pathlib import Path
 import zenoh
 
 from replay import LogError, ReplayError, codec
+from replay.inbox import Inbox
 from replay.mcaplog import LogWriter
 from replay.player import REPLAY_SERVICE
 from replay.sequence import SequenceTracker
@@ -42,8 +41,6 @@ from replay.topics import HEALTH, alive_key, decode_seq, key, meta_key, rig_keys
 from replay.zenoh_io import json_encoding
 
 RECORDER_SERVICE = "recorder"
-BATCH = 256  # samples written between two looks at the chunk timer, health and stop
-IDLE_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -121,7 +118,7 @@ class Recorder:
         self._session = session
         self._s = settings
         self._say = say
-        self._queue: queue.SimpleQueue[_Sample | _MetaReply] = queue.SimpleQueue()
+        self._inbox: Inbox[_Sample | _MetaReply] = Inbox()  # unbounded: everything is written
         self._writer: LogWriter | None = None
         self._file_metadata: dict[str, dict[str, str]] = {}
         self._meta_prefix = meta_key(settings.rig_id, "")
@@ -147,7 +144,7 @@ class Recorder:
             self._queue_metadata(sample)
             return
         att = sample.attachment
-        self._queue.put(
+        self._inbox.put(
             _Sample(
                 str(sample.key_expr),
                 sample.payload.to_bytes(),
@@ -173,7 +170,7 @@ class Recorder:
         next_health = time.monotonic()
         try:
             while not stop.is_set():
-                for item in self._take():
+                for item in self._inbox.take():
                     self._dispatch(item)
                 if self._writer is not None:
                     self._writer.flush_idle(self._s.max_chunk_s)
@@ -199,7 +196,7 @@ class Recorder:
         for t, reasons in r.invalid.items():
             counters |= {f"invalid_{reason}_{t}": n for reason, n in reasons.items()}
         counters |= {"files": len(r.files), "duplicates": r.duplicates, "foreign": r.foreign}
-        counters["queue_len"] = self._queue.qsize()  # received, not yet written
+        counters["queue_len"] = len(self._inbox)  # received, not yet written
         lost = sum(r.lost.values())
         fields: dict[str, object] = {
             "t_ns": time.time_ns(),
@@ -212,24 +209,10 @@ class Recorder:
             fields["message"] = f"{lost} samples lost on the way (sequence numbers)"
         return fields
 
-    def _take(self) -> list[_Sample | _MetaReply]:
-        """Up to ``BATCH`` queued items; none after ``IDLE_S`` when the queue is empty. A
-        recorder keeps no latency: a short sleep costs one wake-up, where waiting on the
-        queue costs a thread switch per sample (thousands a second from a busy rig)."""
-        items: list[_Sample | _MetaReply] = []
-        with contextlib.suppress(queue.Empty):
-            while len(items) < BATCH:
-                items.append(self._queue.get_nowait())
-        if not items:
-            time.sleep(IDLE_S)
-        return items
-
     def _drain(self) -> None:
-        while True:
-            try:
-                self._dispatch(self._queue.get_nowait())
-            except queue.Empty:
-                return
+        while items := self._inbox.take(wait=False):
+            for item in items:
+                self._dispatch(item)
 
     def _dispatch(self, item: _Sample | _MetaReply) -> None:
         if isinstance(item, _Sample):
@@ -328,7 +311,7 @@ class Recorder:
             return
         if isinstance(record, dict):
             name = str(sample.key_expr).rsplit("/", 1)[-1]
-            self._queue.put(_MetaReply(name, {str(k): str(v) for k, v in record.items()}))
+            self._inbox.put(_MetaReply(name, {str(k): str(v) for k, v in record.items()}))
 
     def _report(self) -> RecordReport:
         lost: Counter[str] = Counter()

@@ -12,15 +12,14 @@ has no input, ``stale: true``) is counted (``stale_bit_state``) and not stepped:
 no new information about the bit. Sequence numbers of the inputs (attachments) reveal
 samples lost on the way (``missed_<topic>``, ``replay.sequence.SequenceTracker``), a
 router restart for instance, after which the Zenoh client reconnects by itself. Under
-systemd the worker loop sends the watchdog keep-alive. The worker takes at most ``BATCH``
-samples at a time, so a backlog never holds off the keep-alive, the health or a stop; on
+systemd the worker loop sends the watchdog keep-alive. The worker takes a batch of samples
+at a time (``replay.inbox``), so a backlog never holds off the keep-alive, the health or a stop; on
 a stop it works off what is queued for at most ``STOP_DRAIN_S`` and counts what is left
 (``unprocessed_at_stop``).
 """
 
 from __future__ import annotations
 
-import collections
 import json
 import sys
 import threading
@@ -32,6 +31,7 @@ from collections.abc import Callable, Sequence
 import zenoh
 
 from replay import codec
+from replay.inbox import Inbox
 from replay.sequence import SequenceTracker
 from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, decode_seq, key, meta_key
 from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
@@ -45,9 +45,7 @@ SERVICE = "alerts"
 INPUTS = (BIT_STATE.name, SURFACE.name, DOWNHOLE.name)
 QUEUE_SIZE = 100_000
 HEALTH_EVERY_S = 1.0
-BATCH = 256
 STOP_DRAIN_S = 5.0
-IDLE_S = 0.01
 
 
 class AlertService:
@@ -65,10 +63,7 @@ class AlertService:
         self._rig = rig_id
         self._state = NodeState(config=config)
         self._say = say
-        self._queue: collections.deque[tuple[str, bytes, float]] = collections.deque(
-            maxlen=queue_size
-        )
-        self._lock = threading.Lock()
+        self._inbox: Inbox[tuple[str, bytes, float]] = Inbox(maxlen=queue_size)
         self._counters: Counter[str] = Counter()
         self._decoder = codec.Decoder()
         self._started = time.monotonic()
@@ -92,10 +87,7 @@ class AlertService:
         """A received sample (all a Zenoh callback does): sequence number counted, payload
         queued for the worker (the oldest dropped and counted when the queue is full)."""
         self._seq.see(topic, decode_seq(attachment))
-        with self._lock:
-            if len(self._queue) == self._queue.maxlen:
-                self._counters["dropped"] += 1
-            self._queue.append((topic, payload, time.monotonic()))
+        self._inbox.put((topic, payload, time.monotonic()))
 
     def run(self, stop: threading.Event) -> dict[str, int]:
         s = self._session
@@ -116,7 +108,7 @@ class AlertService:
         try:
             while not stop.is_set():
                 self._notifier.watchdog()
-                for topic, payload, received in self._take():
+                for topic, payload, received in self._inbox.take():
                     self._lag_s = time.monotonic() - received
                     self.handle(topic, payload, pub)
                 if time.monotonic() >= next_health:
@@ -124,12 +116,12 @@ class AlertService:
                     next_health = time.monotonic() + HEALTH_EVERY_S
             self._notifier.stopping()
             deadline = time.monotonic() + self._stop_drain_s
-            while time.monotonic() < deadline and (items := self._take(idle_s=0.0)):
+            while time.monotonic() < deadline and (items := self._inbox.take(wait=False)):
                 for topic, payload, _ in items:
                     self.handle(topic, payload, pub)
-            if self._queue:
-                self._counters["unprocessed_at_stop"] = len(self._queue)
-                self._say(f"stopped with {len(self._queue)} samples not worked off")
+            if self._inbox:
+                self._counters["unprocessed_at_stop"] = len(self._inbox)
+                self._say(f"stopped with {len(self._inbox)} samples not worked off")
             health.put(codec.encode(HEALTH.name, self.health("finished")))
         finally:
             token.undeclare()
@@ -137,18 +129,7 @@ class AlertService:
                 sub.undeclare()
             pub.undeclare()
             health.undeclare()
-        return dict(self._counters)
-
-    def _take(self, idle_s: float = IDLE_S) -> list[tuple[str, bytes, float]]:
-        """Up to ``BATCH`` queued samples, oldest first; none after ``idle_s`` when the
-        queue is empty. Alerts are evaluated every 0.1 s of data: a short sleep costs one
-        wake-up, where a worker woken by each sample costs a thread switch per sample."""
-        with self._lock:
-            q = self._queue
-            items = [q.popleft() for _ in range(min(len(q), BATCH))]
-        if not items and idle_s > 0:
-            time.sleep(idle_s)
-        return items
+        return self._totals()
 
     def handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
         """One input sample, in the worker: decode, step the node, publish its alerts."""
@@ -172,13 +153,18 @@ class AlertService:
             self._counters[f"published_{ALERT.name}"] += 1
             self._say(f"{alert['state']} {alert['kind']}: {alert['message']}")
 
+    def _totals(self) -> dict[str, int]:
+        """The service's own counters with the inputs the full queue dropped."""
+        dropped = self._inbox.dropped
+        return {**self._counters, **({"dropped": dropped} if dropped else {})}
+
     def health(self, status: str) -> dict[str, object]:
         """The health message now (``ok`` turns ``degraded`` after an error)."""
         if status == "ok" and self._counters["errors"]:
             status = "degraded"
-        counters = {**self._counters, **self._seq.counts()}
+        counters = {**self._totals(), **self._seq.counts()}
         counters["notify_errors"] = self._notifier.errors
-        counters["queue_len"] = len(self._queue)
+        counters["queue_len"] = len(self._inbox)
         return {
             "t_ns": time.time_ns(),
             "service": SERVICE,
