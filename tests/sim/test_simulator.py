@@ -170,3 +170,28 @@ def test_bad_inputs_are_refused() -> None:
     torque_model = parse_model("top_boundary: measured_torque\nbit_rock: {law: coulomb}")
     with pytest.raises(SimulationError, match="motor-torque series"):
         simulate(FIELD, torque_model, Drive.constant(120, 1e5), duration_s=1.0)
+
+
+def test_a_law_evaluated_once_gives_each_free_prediction_the_torque_of_a_fresh_one() -> None:
+    """Two routes: ``bit_torque`` with the step's ``bit_law`` handed in (as the filter's
+    Jacobian does) equals it evaluating the law itself, for a slipping bit, a stuck one
+    that holds and a stuck one that breaks away either way."""
+    from twin.sim.simulator import Stepper
+
+    stepper = Stepper(FIELD, MODEL1, 0.005)
+    slipping, _ = stepper.steady_state(120 * RAD_S_PER_RPM, 244.2e3)
+    stuck = stepper.rest_state()
+    b = -float(stepper.disc.g_tob[stepper.lin.bit_index])  # bit speed per N·m of TOB
+    for s in (slipping, stuck):
+        law = stepper.bit_law(s, 1.0, 244.2e3)
+        assert (law.slip is None) == s.stuck
+        for t_hold_nm in (-60e3, -5e3, 0.0, 5e3, 60e3):
+            w_free = s.omega_bit_rad_s + b * t_hold_nm
+            fresh = stepper.bit_torque(s, w_free, 1.0, 244.2e3)
+            assert stepper.bit_torque(s, w_free, 1.0, 244.2e3, law) == fresh
+    # the stuck cases cover holding and breaking away in both directions, each taking its
+    # direction from the hold torque, not from the one law evaluated before it was known
+    law = stepper.bit_law(stuck, 1.0, 244.2e3)
+    for t_hold_nm, moves in ((-60e3, -1.0), (0.0, 0.0), (60e3, 1.0)):
+        torque, w_new, _ = stepper.bit_torque(stuck, b * t_hold_nm, 1.0, 244.2e3, law)
+        assert np.sign(w_new) == moves and np.sign(torque) == np.sign(t_hold_nm)
