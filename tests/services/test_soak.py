@@ -9,7 +9,8 @@ The default run replays ``TWIN_SOAK_S`` s of data (60 unless set) at ``TWIN_SOAK
 samples/s, its filter taking 0.5-2 ms a sample). The full hour at 20x (``TWIN_SOAK_RATE``
 overrides) is ``pytest -m slow tests/services/test_soak.py``; where the twin cannot keep
 up with 2000 samples/s its queue and latency grow and the test says so (on a two-core box
-it passes at 10x; at 20x it is at the edge, passing or not with the machine's speed).
+it passes at 10x, and at 20x with 15-30 % to spare, which a slow spell of the machine can
+take away).
 Measured figures, the cores each process used among them, are printed (``-s``). A
 surface sample either gives an estimate or is counted by the filter (``stale_surface``:
 behind the filter's time by more than the reorder window, which happens when the two
