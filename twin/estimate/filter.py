@@ -397,11 +397,11 @@ class Filter:
         if abs(u) <= 1e-3 or proc.top_mode == TORQUE:
             return rest
         steady = proc.initial(u, wob_n, moving=True)
-        names = [c for c in s.values if c in proc.channels]
+        names = tuple(s.values)  # ``sample`` keeps the channels the model has
         if not names:
             return steady
         t_ref = self._static_torque(steady[1], wob_n)
-        var = _channel_var(self._measured(s.stream, tuple(names)), max(abs(u), 1.0), t_ref)
+        var = _channel_var(self._measured(s.stream, names), max(abs(u), 1.0), t_ref)
         z = np.array([s.values[c] for c in names])
 
         def misfit(xa: np.ndarray) -> float:

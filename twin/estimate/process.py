@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -189,7 +190,7 @@ class ProcessModel:
         xa = np.concatenate([s.x, [1.0, 0.0]])
         return xa, self.step_state(xa, s)
 
-    def predicted(self, xa: np.ndarray, u: float, channels: list[str]) -> np.ndarray:
+    def predicted(self, xa: np.ndarray, u: float, channels: Sequence[str]) -> np.ndarray:
         """The channels' values in state ``xa`` at input ``u``."""
         return np.array([self.channels[c].h_x @ xa + self.channels[c].h_u * u for c in channels])
 
