@@ -1,5 +1,6 @@
-"""Data plane of the twin: message schemas and topics, validating codec, MCAP logs, importers,
-the lab and field log generator, and replay/recording over Zenoh.
+"""Data plane of the twin: message schemas and topics, validating codec, units at the edges,
+MCAP logs, importers, and replay/recording over Zenoh. It knows no physics and imports
+nothing from ``twin`` (``tests/test_layers.py`` holds it to that).
 
 The contract (topics, fields, units, key expressions) is in ``replay.topics`` and the JSON
 Schemas of ``schemas/``; the README ("Data plane") documents it.
@@ -7,10 +8,8 @@ Schemas of ``schemas/``; the README ("Data plane") documents it.
 
 from __future__ import annotations
 
-from twin.errors import TwinError
 
-
-class ReplayError(TwinError):
+class ReplayError(Exception):
     """Root of every error the data plane raises on purpose."""
 
 

@@ -17,6 +17,7 @@ import zlib
 from collections import Counter
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -30,13 +31,11 @@ from mcap.records import Message as McapMessage
 from mcap.writer import CompressionType, Writer
 
 import schemas
-import twin
 from replay import LogError, codec
 from replay.topics import MESSAGE_ENCODING, SCHEMA_ENCODING, SCHEMA_VERSION, TOPICS
-from twin.rig import parse_rig
 
 MAGIC = b"\x89MCAP0\r\n"
-LIBRARY = f"drill-twin {twin.__version__}"
+LIBRARY = f"drill-twin {version('drill-twin')}"
 _FRAME = struct.Struct("<BQ")  # opcode, record length
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
 
@@ -242,22 +241,13 @@ class LogWriter:
             self._file.close()
 
 
-def rig_record(rig: str | Path) -> dict[str, str]:
-    """The ``rig`` metadata record of a rig description (a path, or YAML text).
+def rig_record(name: str, text: str) -> dict[str, str]:
+    """The ``rig`` metadata record of a rig description: its name and YAML text.
 
-    The description is validated and lumped first, so a log never carries a rig the twin
-    cannot build.
+    The data plane stores the text as given; ``twin.rig.rig_metadata`` validates and lumps
+    the description first, so a log never carries a rig the twin cannot build.
     """
-    if isinstance(rig, Path):
-        try:
-            text = rig.read_text(encoding="utf-8")
-        except OSError as err:
-            raise LogError(f"{rig}: cannot read the rig description: {err.strerror}") from err
-        source = str(rig)
-    else:
-        text, source = rig, "<rig>"
-    chain = parse_rig(text, source)
-    return {"name": chain.name, "format": "yaml", "text": text}
+    return {"name": name, "format": "yaml", "text": text}
 
 
 def write_log(

@@ -6,7 +6,7 @@ import re
 from typing import Any
 
 from replay import ReplayError
-from twin.units import UnitError, to_si
+from replay.units import UnitError, to_si
 
 # Longest suffixes first; rpm stays rev/min in messages, the twin's physics is SI.
 _UNIT_BY_SUFFIX = (

@@ -13,8 +13,8 @@ from typing import Any
 
 import pytest
 
-from replay.generator import GenerateSettings, generate
 from twin.data import model_path, rig_path
+from twin.generator import GenerateSettings, generate
 
 Service = Any  # tests/conftest.py's Service
 RIG = "statusrig"

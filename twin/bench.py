@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from replay.units import RAD_S_PER_RPM
 from twin.analysis.modes import natural_frequencies
 from twin.data import model_path, rig_path
 from twin.errors import TwinError
@@ -22,7 +23,6 @@ from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.reference import simulate_reference
 from twin.sim.simulator import Drive, SimResult, simulate
-from twin.units import RAD_S_PER_RPM
 
 SRPM_RPM = 120.0
 WOB_N = 244.2e3
@@ -139,7 +139,7 @@ def run_all(quick: bool = False) -> dict[str, Any]:
 
 
 def _field_log(path: Any, duration_s: float) -> Any:
-    from replay.generator import GenerateSettings, generate
+    from twin.generator import GenerateSettings, generate
 
     generate(GenerateSettings("field", duration_s=duration_s, seed=1, surface_hz=50.0), path)
     return path
@@ -417,12 +417,12 @@ def bench_alerts() -> dict[str, Any]:
     from pathlib import Path
 
     from replay.codec import Decoder
-    from replay.generator import GenerateSettings, generate
     from replay.mcaplog import read_log
     from twin.alerts.node import NodeConfig, NodeState, step
     from twin.alerts.offline import bit_radius_of, decoded, log_t0_ns, records
     from twin.alerts.scoring import class_accuracy, episodes, truth_index
     from twin.alerts.stickslip import StickSlipSettings
+    from twin.generator import GenerateSettings, generate
 
     t_change = 100.0
     with tempfile.TemporaryDirectory() as tmp:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+from replay import ReplayError
+
 
 class TwinError(Exception):
     """Root of every error the twin raises on purpose."""
@@ -43,3 +45,12 @@ class ParameterError(TwinError, ValueError):
 
 class SimulationError(TwinError):
     """The simulator was asked for something it cannot do (bad inputs, non-finite state)."""
+
+
+class GeneratorError(TwinError):
+    """A generated log cannot be made as asked (bad settings, scenario, effect or channel)."""
+
+
+# What a command or a service reports as a clear error rather than a traceback: raised on
+# purpose by the twin or by the data plane it builds on.
+EXPECTED_ERRORS: tuple[type[Exception], ...] = (TwinError, ReplayError)

@@ -19,6 +19,7 @@ import numpy as np
 import scipy.linalg
 import yaml
 
+from replay.mcaplog import rig_record
 from twin.config import load_yaml, parse_yaml
 from twin.errors import ConfigError
 
@@ -198,3 +199,20 @@ def load_rig(path: str | Path) -> LumpedChain:
 
 def parse_rig(text: str, source: str = "<rig>") -> LumpedChain:
     return chain_from_dict(parse_yaml(text, "rig", source), source)
+
+
+def rig_metadata(rig: str | Path) -> dict[str, str]:
+    """The ``rig`` metadata record of a rig description (a path, or YAML text).
+
+    The description is validated and lumped first, so a log never carries a rig the twin
+    cannot build.
+    """
+    if isinstance(rig, Path):
+        try:
+            text = rig.read_text(encoding="utf-8")
+        except OSError as err:
+            raise ConfigError(str(rig), "rig", str(rig), f"cannot read: {err.strerror}") from err
+        source = str(rig)
+    else:
+        text, source = rig, "<rig>"
+    return rig_record(parse_rig(text, source).name, text)

@@ -24,7 +24,7 @@ from typing import Any
 
 import zenoh
 
-from replay import ReplayError, TransportError, codec
+from replay import TransportError, codec
 from replay.player import REPLAY_SERVICE
 from replay.topics import (
     ALERT,
@@ -37,6 +37,7 @@ from replay.topics import (
     topic_of_key,
 )
 from replay.zenoh_io import open_session, service_settings
+from twin.errors import TwinError
 
 SS_WINDOW_S = 20.0  # data time of bit speed behind the computed SS index
 RATE_WINDOW_S = 2.0  # wall time behind the live message rates
@@ -298,7 +299,7 @@ def observe(
     """Join the router, watch for ``wait_s`` and report every rig (a TransportError when no
     router answers)."""
     if not wait_s >= 0:
-        raise ReplayError(f"--wait must be >= 0 s, got {wait_s!r}")
+        raise TwinError(f"--wait must be >= 0 s, got {wait_s!r}")
     settings = service_settings(connect, config_file)
     try:
         session = open_session(settings)

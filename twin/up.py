@@ -38,15 +38,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO
 
-from replay import ReplayError
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import Log, read_log
 from replay.player import parse_rate
-from replay.scenarios import SCENARIOS
 from replay.topics import ALERT, BIT_STATE, META_RIG, META_SCENARIO, check_rig_id
 from replay.zenoh_io import ZenohSettings, open_session
 from twin.data import model_path, rig_path
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS, TwinError
+from twin.generator import GenerateSettings, generate
+from twin.generator.scenarios import SCENARIOS
 from twin.status import Observer, RigStatus, alert_text, filter_text, rate_text
 
 DEMO_SCENARIO = "field"
@@ -91,7 +90,7 @@ class UpSettings:
         parse_rate(self.rate)
         check_rig_id(self.rig_id)
         if self.duration_s is not None and not self.duration_s > 0:
-            raise ReplayError(f"--duration must be > 0 s, got {self.duration_s!r}")
+            raise UpError(f"--duration must be > 0 s, got {self.duration_s!r}")
 
 
 # ------------------------------------------------------------------ the log
@@ -329,7 +328,7 @@ class Up:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         try:
             self._run()
-        except TwinError as err:  # a bad log, a service that failed, a lost router
+        except EXPECTED_ERRORS as err:  # a bad log, a service that failed, a lost router
             self.failures.append(str(err))
         finally:
             self._stop_all()

@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +38,6 @@ from replay.importers import (
     field_unit,
     write_import,
 )
-from replay.mcaplog import rig_record
 from replay.topics import DOWNHOLE, META_RIG, SURFACE, TRUTH
 
 IMPORTABLE = (SURFACE.name, DOWNHOLE.name, TRUTH.name)
@@ -167,14 +166,13 @@ def _samples(
 def import_csv(
     path: str | Path,
     columns_path: str | Path,
-    rig_path: str | Path,
+    rig: Mapping[str, str],
     out: str | Path,
     *,
     t0_ns: int = 0,
 ) -> ImportSummary:
     """Import a CSV log to MCAP with the column map and the rig description."""
     time_col, columns = load_column_map(columns_path)
-    rig = rig_record(Path(rig_path))
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
@@ -192,7 +190,7 @@ def import_csv(
             f"({', '.join(header)})"
         )
     metadata = {
-        META_RIG: rig,
+        META_RIG: dict(rig),
         "import": {
             "importer": "csv",
             "file": Path(path).name,

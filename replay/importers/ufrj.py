@@ -10,6 +10,7 @@ measurement artefacts (see ``shared/data/ufrj/README.md``): the motor, driven at
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +19,6 @@ import scipy.io
 
 from replay import ImporterError
 from replay.importers import ImportSummary, write_import
-from replay.mcaplog import rig_record
 from replay.topics import META_RIG
 
 VARIABLES = {
@@ -99,7 +99,11 @@ def _samples(ch: dict[str, np.ndarray], t0_ns: int) -> list[tuple[str, dict[str,
 
 
 def import_ufrj(
-    path: str | Path, out: str | Path, *, rig_path: str | Path | None = None, t0_ns: int = 0
+    path: str | Path,
+    out: str | Path,
+    *,
+    rig: Mapping[str, str] | None = None,
+    t0_ns: int = 0,
 ) -> ImportSummary:
     """Import the UFRJ ``.mat`` log to MCAP; ``t0_ns`` is added to the file's time axis."""
     ch = load_channels(path)
@@ -112,6 +116,6 @@ def import_ufrj(
             f"'{SPIKE_FLAG}', kept",
         }
     }
-    if rig_path is not None:
-        metadata[META_RIG] = rig_record(Path(rig_path))
+    if rig is not None:
+        metadata[META_RIG] = dict(rig)
     return write_import(path, out, _samples(ch, t0_ns), metadata)

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from replay.codec import Message
-from replay.generator import GenerateSettings, generate
+from replay.units import RAD_S_PER_RPM
 from twin.data import model_path, rig_path
+from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.simulator import Drive, simulate
-from twin.units import RAD_S_PER_RPM
 
 T0_NS = 1_704_067_200_000_000_000
 

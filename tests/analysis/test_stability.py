@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from replay.units import RAD_S_PER_RPM
 from twin.analysis.stability import (
     parse_range,
     run_dask,
@@ -20,7 +21,6 @@ from twin.data import model_path, rig_path
 from twin.errors import TwinError
 from twin.physics.model import load_model
 from twin.rig import load_rig
-from twin.units import RAD_S_PER_RPM
 
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))

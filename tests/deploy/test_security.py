@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.topics import key, meta_key
 from twin.data import model_path, rig_path
+from twin.generator import GenerateSettings, generate
 from twin.services.twin_service import liveliness_key
 
 RIG = "sec-rig"

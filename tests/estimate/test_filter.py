@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from twin.data import model_path, rig_path
 from twin.estimate.estimator import Estimator
 from twin.estimate.filter import FilterConfig
 from twin.estimate.offline import config_for_log, run_log, score
+from twin.generator import GenerateSettings, generate
 from twin.physics.model import build_effect, load_model
 from twin.rig import load_rig
 

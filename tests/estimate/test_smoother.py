@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
+from replay.units import RAD_S_PER_RPM
 from twin.data import model_path
 from twin.estimate.estimator import build_filter
 from twin.estimate.filter import FilterConfig, StepRecord
 from twin.estimate.offline import chain_of_log, config_for_log
 from twin.estimate.smoother import FixedLagSmoother
+from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model
-from twin.units import RAD_S_PER_RPM
 
 
 @pytest.fixture(scope="module")

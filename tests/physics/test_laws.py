@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from replay.units import NM_PER_KLBF_FT, rpm_to_rad_s, to_si
 from twin.errors import ParameterError
 from twin.physics.base import BitContext
 from twin.physics.laws.coulomb import Coulomb
@@ -19,7 +20,6 @@ from twin.physics.laws.real_hysteresis import RealHysteresis
 from twin.physics.laws.simplified import Simplified
 from twin.physics.laws.stefanski import Stefanski
 from twin.physics.laws.tanh import Tanh
-from twin.units import NM_PER_KLBF_FT, rpm_to_rad_s, to_si
 
 WOB_REF = 244.2e3
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from replay.generator import GenerateSettings, generate
 from twin.cli import main
+from twin.generator import GenerateSettings, generate
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from replay.importers.ufrj import import_ufrj, load_channels, spike_mask
 from replay.mcaplog import read_log
 from twin.cli import main
 from twin.data import rig_path
+from twin.rig import rig_metadata
 
 UFRJ = Path(__file__).resolve().parents[3] / "shared" / "data" / "ufrj" / "175_completo_1.mat"
 KFT_LBF_NM = 1355.8179483314004
@@ -77,7 +78,11 @@ def test_csv_import_converts_units_and_counts_every_row(
     data, cmap = csv_files
     out = tmp_path / "log.mcap"
     summary = import_csv(
-        data, cmap, rig_path("field-5200m"), out, t0_ns=parse_t0("2024-01-01T00:00:00Z")
+        data,
+        cmap,
+        rig_metadata(rig_path("field-5200m")),
+        out,
+        t0_ns=parse_t0("2024-01-01T00:00:00Z"),
     )
     assert summary.written == {"surface": 4, "downhole": 7, "truth": 3}
     assert summary.rejected["surface"] == {"bad_cell": 1, "impossible": 1}
@@ -130,7 +135,7 @@ def test_bad_column_maps_are_clear_errors(
     data, cmap = csv_files
     cmap.write_text(map_text, encoding="utf-8")
     with pytest.raises(ImporterError, match=message):
-        import_csv(data, cmap, rig_path("field-5200m"), tmp_path / "o.mcap")
+        import_csv(data, cmap, rig_metadata(rig_path("field-5200m")), tmp_path / "o.mcap")
 
 
 def test_csv_import_cli(

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from replay.generator import GenerateSettings, generate
 from replay.importers.csvfile import import_csv
 from replay.mcaplog import read_log, repair
 from twin.data import rig_path
+from twin.generator import GenerateSettings, generate
+from twin.rig import rig_metadata
 
 HERE = Path(__file__).parent
 
@@ -65,7 +66,7 @@ def test_mcap_core_reads_generated_imported_and_repaired_logs(
         "downhole.rpm: {column: DRPM, unit: rpm}\n"
     )
     imported = tmp_path / "imported.mcap"
-    import_csv(csv, cmap, rig_path("field-5200m"), imported)
+    import_csv(csv, cmap, rig_metadata(rig_path("field-5200m")), imported)
     cut = tmp_path / "cut.mcap"
     data = generated.read_bytes()
     cut.write_bytes(data[: len(data) // 2])

@@ -16,11 +16,11 @@ import zenoh
 from mcap.reader import make_reader
 
 from replay.codec import Decoder, Message
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import Log, LogMessage, read_log
 from replay.player import PACING_TICK_S
 from replay.topics import rig_keys
 from replay.zenoh_io import ZenohSettings, open_session
+from twin.generator import GenerateSettings, generate
 
 Service = Any  # tests/conftest.py's Service (conftest modules are not imported by name)
 

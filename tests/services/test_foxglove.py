@@ -26,11 +26,11 @@ import zenoh
 
 import schemas
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.topics import key
 from replay.zenoh_io import ZenohSettings, json_encoding, open_session
 from twin.errors import TwinError
+from twin.generator import GenerateSettings, generate
 from twin.services.foxglove_bridge import BridgeSettings, ws_url
 
 RIG_ID = "fox-test"

@@ -24,7 +24,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.recorder import Recorder, RecordSettings
 from replay.topics import encode_seq, key
@@ -33,6 +32,7 @@ from twin.alerts.node import NodeConfig
 from twin.alerts.service import AlertService
 from twin.data import model_path, rig_path
 from twin.estimate.filter import FilterConfig
+from twin.generator import GenerateSettings, generate
 from twin.rig import load_rig
 from twin.services.twin_service import TwinService
 

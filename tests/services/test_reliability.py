@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.topics import key
+from twin.generator import GenerateSettings, generate
 
 RESUME_LIMIT_S = 10.0
 JUMP_FACTOR = 2.0  # a step at a mode switch vs the measured bit speed's p99 step

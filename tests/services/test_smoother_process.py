@@ -11,13 +11,13 @@ import time
 import pytest
 
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from twin.data import model_path
 from twin.estimate.estimator import build_filter
 from twin.estimate.filter import FilterConfig, StepRecord
 from twin.estimate.offline import chain_of_log, config_for_log
 from twin.estimate.smoother import FixedLagSmoother
+from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model
 from twin.services.smoother_process import BATCH, SmootherProcess
 

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.topics import key
+from twin.generator import GenerateSettings, generate
 
 MEMORY_GROWTH_LIMIT_MB = 50.0
 P99_GROWTH_LIMIT = 2.0  # last 10 % p99 latency vs first 10 %, with a floor below

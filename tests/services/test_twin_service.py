@@ -13,11 +13,11 @@ import pytest
 import zenoh
 
 from replay import codec
-from replay.generator import GenerateSettings, generate
 from replay.mcaplog import read_log
 from replay.topics import key
 from replay.zenoh_io import ZenohSettings, open_session
 from twin.data import model_path, rig_path
+from twin.generator import GenerateSettings, generate
 from twin.services.twin_service import liveliness_key
 
 RIG_ID = "svc-test"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from replay.units import RAD_S_PER_RPM
 from twin.data import model_path, rig_path
 from twin.errors import SimulationError
 from twin.physics.base import EFFECTS
@@ -12,7 +13,6 @@ from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig, parse_rig
 from twin.sim.reference import simulate_reference
 from twin.sim.simulator import Drive, simulate
-from twin.units import RAD_S_PER_RPM
 
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))

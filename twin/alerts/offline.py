@@ -32,7 +32,7 @@ from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
 from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.rig import parse_rig
 
 INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
@@ -71,7 +71,7 @@ def bit_radius_of(log: Log) -> float | None:
         return None
     try:
         return parse_rig(text, f"{log.path} (rig record)").bit_radius_m
-    except TwinError as err:
+    except EXPECTED_ERRORS as err:
         raise AlertError(f"{log.path}: unusable rig record: {err}") from err
 
 

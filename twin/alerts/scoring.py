@@ -17,9 +17,9 @@ import numpy as np
 
 from replay.mcaplog import Log
 from replay.topics import SURFACE, TRUTH
+from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError
 from twin.alerts.stickslip import CLASSES, StickSlipSettings, class_of, dominant_frequency_hz
-from twin.units import RAD_S_PER_RPM
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,7 @@ from replay.sequence import SequenceTracker
 from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, decode_seq, key, meta_key
 from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
 from twin.alerts.node import NodeConfig, NodeState, step
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.rig import parse_rig
 from twin.services.scaffold import SystemdNotifier
 from twin.services.twin_service import liveliness_key
@@ -196,7 +196,7 @@ def rig_radius(session: zenoh.Session, rig_id: str, timeout_s: float = 1.0) -> f
         try:
             text = json.loads(reply.ok.payload.to_bytes())["text"]
             return parse_rig(text, f"{meta_key(rig_id, 'rig')}").bit_radius_m
-        except (ValueError, KeyError, TypeError, TwinError):
+        except (ValueError, KeyError, TypeError, *EXPECTED_ERRORS):
             continue
     return None
 

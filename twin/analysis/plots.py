@@ -10,9 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from replay.units import RAD_S_PER_RPM
 from twin.analysis.stability import StabilityMap
 from twin.sim.simulator import SimResult
-from twin.units import RAD_S_PER_RPM
 
 
 def plot_run(res: SimResult, path: str | Path, title: str = "") -> Path:

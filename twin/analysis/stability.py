@@ -10,11 +10,11 @@ from typing import Any
 
 import numpy as np
 
+from replay.units import RAD_S_PER_RPM
 from twin.errors import TwinError
 from twin.physics.model import Model, model_from_dict
 from twin.rig import LumpedChain, chain_from_dict
 from twin.sim.simulator import Drive, simulate
-from twin.units import RAD_S_PER_RPM
 
 CONVENTIONS = ("srpm", "mean")
 

@@ -8,7 +8,7 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 
 
 def add_zenoh_options(p: argparse.ArgumentParser) -> None:
@@ -37,7 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except TwinError as err:
+    except EXPECTED_ERRORS as err:
         print(f"twin {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

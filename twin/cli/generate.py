@@ -6,7 +6,7 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from replay.scenarios import SCENARIOS
+    from twin.generator.scenarios import SCENARIOS
 
     p = sub.add_parser("generate", help="generate a lab or field log (MCAP) with known truth")
     p.add_argument("scenario", choices=sorted(SCENARIOS), help="scenario (rig, model, sensors)")
@@ -28,8 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from replay.generator import GenerateSettings, generate, parse_effect
     from replay.importers import parse_t0
+    from twin.generator import GenerateSettings, generate, parse_effect
 
     settings = GenerateSettings(
         scenario=args.scenario,

@@ -31,8 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run_csv(args: argparse.Namespace) -> int:
     from replay.importers import parse_t0
     from replay.importers.csvfile import import_csv
+    from twin.rig import rig_metadata
 
-    summary = import_csv(args.file, args.columns, args.rig, args.out, t0_ns=parse_t0(args.t0))
+    rig = rig_metadata(Path(args.rig))
+    summary = import_csv(args.file, args.columns, rig, args.out, t0_ns=parse_t0(args.t0))
     print(summary.text())
     return 0
 
@@ -40,8 +42,9 @@ def run_csv(args: argparse.Namespace) -> int:
 def run_ufrj(args: argparse.Namespace) -> int:
     from replay.importers import parse_t0
     from replay.importers.ufrj import import_ufrj
+    from twin.rig import rig_metadata
 
-    rig = Path(args.rig) if args.rig else None
-    summary = import_ufrj(args.file, args.out, rig_path=rig, t0_ns=parse_t0(args.t0))
+    rig = rig_metadata(Path(args.rig)) if args.rig else None
+    summary = import_ufrj(args.file, args.out, rig=rig, t0_ns=parse_t0(args.t0))
     print(summary.text())
     return 0

@@ -52,7 +52,7 @@ def params_from_diagnosis(path: str, effect: str) -> dict[str, Any]:
 
 
 def run_add(args: argparse.Namespace) -> int:
-    from replay.generator import parse_effect
+    from twin.generator import parse_effect
     from twin.physics.model import build_effect, load_model
 
     model = load_model(args.model)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from replay.units import RAD_S_PER_RPM
 from twin.analysis.stability import stick_slip_index_pct
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.simulator import STARTS, Drive, simulate
-from twin.units import RAD_S_PER_RPM
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         f"stick {100 * tail.stick.mean():.0f} % of the last {tail.t_s[-1] - tail.t_s[0]:.0f} s)"
     )
     if args.out:
-        from replay.generator import write_simulation
+        from twin.generator import write_simulation
 
         write_simulation(args.out, chain, model, res)
         print(f"wrote {args.out}")

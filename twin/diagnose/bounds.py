@@ -1,10 +1,38 @@
-"""Physical bounds of the parameters the diagnosis fits (SI units)."""
+"""The parameters the diagnosis fits and their physical bounds (SI units)."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
-from twin.diagnose.calibrate import Param, default_param
+
+@dataclass(frozen=True)
+class Param:
+    """One fitted parameter: name, physical bounds and whether to search on a log scale."""
+
+    name: str
+    lo: float
+    hi: float
+    log: bool = False
+
+    def to_internal(self, v: float) -> float:
+        return math.log(v) if self.log else v
+
+    def to_physical(self, x: float) -> float:
+        return math.exp(x) if self.log else x
+
+    def bounds(self) -> tuple[float, float]:
+        return self.to_internal(self.lo), self.to_internal(self.hi)
+
+
+def default_param(name: str, value: float) -> Param:
+    """Bounds of a parameter without a better prior: from 1e-4 to 10 times a positive value
+    (log scale; a default is a physical order of magnitude, not a close guess), [0, 1]
+    otherwise."""
+    if value > 0:
+        return Param(name, value * 1e-4, value * 10.0, log=True)
+    return Param(name, 0.0, 1.0)
+
 
 # The few parameters fitted per built-in effect and their physical bounds (SI). Others keep
 # their defaults: geometry the user knows (depth interval, contact radius), filter constants.

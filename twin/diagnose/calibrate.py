@@ -26,9 +26,10 @@ import numpy as np
 import scipy.optimize
 
 from twin.diagnose import DiagnosisError
+from twin.diagnose.bounds import Param, param_for
 from twin.diagnose.compare import Prediction, predict
 from twin.diagnose.data import Measured
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.physics.model import Model, build_effect, build_law
 from twin.rig import LumpedChain, chain_from_dict
 
@@ -45,25 +46,6 @@ PENALTY = 1e3  # residual of a parameter set the physics refuses (out of its ran
 
 class NotIdentifiable(DiagnosisError):
     """The data do not determine the requested parameters."""
-
-
-@dataclass(frozen=True)
-class Param:
-    """One fitted parameter: name, physical bounds and whether to search on a log scale."""
-
-    name: str
-    lo: float
-    hi: float
-    log: bool = False
-
-    def to_internal(self, v: float) -> float:
-        return math.log(v) if self.log else v
-
-    def to_physical(self, x: float) -> float:
-        return math.exp(x) if self.log else x
-
-    def bounds(self) -> tuple[float, float]:
-        return self.to_internal(self.lo), self.to_internal(self.hi)
 
 
 @dataclass(frozen=True)
@@ -163,15 +145,6 @@ def apply(chain: LumpedChain, model: Model, values: dict[str, float]) -> tuple[L
     return chain, model
 
 
-def default_param(name: str, value: float) -> Param:
-    """Bounds of a parameter without a better prior: from 1e-4 to 10 times a positive value
-    (log scale; a default is a physical order of magnitude, not a close guess), [0, 1]
-    otherwise."""
-    if value > 0:
-        return Param(name, value * 1e-4, value * 10.0, log=True)
-    return Param(name, 0.0, 1.0)
-
-
 class Objective:
     """Normalized free-run residuals of a rig/model family on a sample mask.
 
@@ -254,7 +227,7 @@ class Objective:
         try:
             chain, model = self.build(x)
             pred = predict(chain, model, self.meas, self.dt_s, self.t_end_s)
-        except TwinError:
+        except EXPECTED_ERRORS:
             bad = np.full(self.size(), PENALTY / math.sqrt(self.size()))
             n_q = self._quantile_size()
             self._cache[key] = (bad, np.full(n_q, PENALTY / math.sqrt(n_q)), None)
@@ -556,7 +529,6 @@ def run_calibration(
     iterations: int = 12,
 ) -> Calibration:
     """``twin calibrate``: fit ``names`` on the fit window; refuse what is not identifiable."""
-    from twin.diagnose.bounds import param_for
     from twin.diagnose.setup import load_case
     from twin.diagnose.windows import parse_window
 

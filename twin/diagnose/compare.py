@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-from replay.sensors import box_average
 from twin.diagnose import DiagnosisError
 from twin.diagnose.angle import lock_to_measured_angle
 from twin.diagnose.data import DOWNHOLE_CHANNELS, Measured, Series, noise_std
 from twin.errors import SimulationError
+from twin.generator.sensors import box_average
 from twin.physics.model import Model
 from twin.rig import LumpedChain
 from twin.sim.simulator import Drive, SimResult, simulate

@@ -21,10 +21,10 @@ import yaml
 
 from replay.mcaplog import read_log
 from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
+from replay.units import RAD_S_PER_RPM
 from twin.diagnose import DiagnosisError
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.rig import LumpedChain, parse_rig
-from twin.units import RAD_S_PER_RPM
 
 # Downhole channels pass through the model's sensor effects before they are compared.
 DOWNHOLE_CHANNELS = ("omega_bit_rad_s", "downhole_torque_nm", "tob_nm", "wob_n")
@@ -159,7 +159,7 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
     if META_RIG in meta and meta[META_RIG].get("text"):
         try:
             rig = parse_rig(meta[META_RIG]["text"], f"{path}: metadata rig")
-        except TwinError:
+        except EXPECTED_ERRORS:
             rig = None
     surface_msgs = log.of_topic(SURFACE.name)
     downhole_msgs = log.of_topic(DOWNHOLE.name)

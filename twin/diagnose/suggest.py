@@ -43,7 +43,7 @@ from twin.diagnose.compare import Prediction, predict
 from twin.diagnose.data import Measured, Series, noise_std, smooth
 from twin.diagnose.evidence import Evidence, Residuals, signature
 from twin.diagnose.windows import Windows
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.physics.base import EFFECTS, EffectBase
 from twin.physics.model import Model, build_effect
 from twin.rig import LumpedChain
@@ -238,7 +238,7 @@ def _scan_or_none(
 ) -> Search | None:
     try:
         return _scan(effect, meas, chain, model, windows, dt_s, evidence)
-    except TwinError:
+    except EXPECTED_ERRORS:
         return None
 
 

@@ -34,12 +34,12 @@ from filterpy.kalman import predict
 from scipy.linalg.lapack import dposv
 
 from replay.codec import Message
+from replay.units import RAD_S_PER_RPM
 from twin.estimate import EstimationError
 from twin.estimate.process import ProcessModel
 from twin.physics.base import BitContext
 from twin.sim.linear import KINEMATIC, TORQUE
 from twin.sim.simulator import StepState
-from twin.units import RAD_S_PER_RPM
 
 T = TypeVar("T")
 

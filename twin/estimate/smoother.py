@@ -34,8 +34,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from scipy.linalg.lapack import dposv
 
+from replay.units import RAD_S_PER_RPM
 from twin.estimate.filter import StepRecord, bit_variance
-from twin.units import RAD_S_PER_RPM
 
 
 class SmoothedEstimate(NamedTuple):

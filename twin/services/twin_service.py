@@ -59,7 +59,7 @@ from replay.topics import (
     meta_key,
 )
 from replay.zenoh_io import json_encoding
-from twin.errors import TwinError
+from twin.errors import EXPECTED_ERRORS
 from twin.estimate.estimator import Estimator, Step
 from twin.estimate.filter import FilterConfig
 from twin.estimate.health import (
@@ -357,7 +357,7 @@ class TwinService:
             try:
                 record = json.loads(r.ok.payload.to_bytes())
                 found = sensor_settings(record["settings"])
-            except (ValueError, KeyError, TypeError, TwinError):
+            except (ValueError, KeyError, TypeError, *EXPECTED_ERRORS):
                 continue
             cfg = replace(
                 self.config,
@@ -386,7 +386,7 @@ class TwinService:
         self._mtime = mtime
         try:
             model = load_model(self.model_path)
-        except TwinError as err:
+        except EXPECTED_ERRORS as err:
             self.counters["model_reload_errors"] += 1
             self._note = f"model reload failed, keeping {self.estimator.model.name}: {err}"
             self.say(f"twin run: {self._note}")

@@ -25,12 +25,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from replay.units import RAD_S_PER_RPM
 from twin.errors import SimulationError
 from twin.physics.base import BitContext, EffectBase, State
 from twin.physics.model import Model
 from twin.rig import LumpedChain
 from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
-from twin.units import RAD_S_PER_RPM
 
 STARTS = ("rest", "steady")
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
 from twin.physics.base import LAWS, BitContext, LawBase, State, positive, sign
-from twin.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
 
 # Seed 000 Eq. 5, TOB in klbf.ft and DRPM in rev/min. The seed lists a6 twice; the second,
 # the cubic coefficient, is a7.

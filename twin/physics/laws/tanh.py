@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
 from twin.physics.base import LAWS, BitContext, LawBase, State, non_negative, positive, sign
-from twin.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
 
 
 def tanh_rational(

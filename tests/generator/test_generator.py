@@ -10,12 +10,14 @@ import numpy as np
 import pytest
 import yaml
 
-from replay import ReplayError
 from replay.codec import Decoder, Message
-from replay.generator import GenerateSettings, generate, parse_effect, write_simulation
 from replay.mcaplog import Log, read_log
-from replay.scenarios import SCENARIOS
-from replay.sensors import (
+from twin.cli import main
+from twin.data import model_path, rig_path
+from twin.errors import ConfigError, GeneratorError
+from twin.generator import GenerateSettings, generate, parse_effect, write_simulation
+from twin.generator.scenarios import SCENARIOS
+from twin.generator.sensors import (
     Channel,
     StreamSpec,
     box_average,
@@ -24,9 +26,6 @@ from replay.sensors import (
     sample_times,
     stamps_ns,
 )
-from twin.cli import main
-from twin.data import model_path, rig_path
-from twin.errors import ConfigError
 from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig, parse_rig
 from twin.sim.simulator import Drive, simulate
@@ -79,9 +78,9 @@ def test_irregular_daq_jitter_dropouts_and_clock() -> None:
 def test_effect_option_parsing() -> None:
     assert parse_effect("stribeck") == ("stribeck", {})
     assert parse_effect("bit_lobes:n=3,a=0.15") == ("bit_lobes", {"n": 3, "a": 0.15})
-    with pytest.raises(ReplayError, match="not k=v"):
+    with pytest.raises(GeneratorError, match="not k=v"):
         parse_effect("bit_lobes:n")
-    with pytest.raises(ReplayError, match="not a number"):
+    with pytest.raises(GeneratorError, match="not a number"):
         parse_effect("bit_lobes:n=three")
 
 

@@ -7,7 +7,7 @@ from functools import lru_cache
 
 import pint
 
-from twin.errors import TwinError
+from replay import ReplayError
 
 ureg = pint.UnitRegistry()
 ureg.define("rpm = revolution / minute")
@@ -18,7 +18,7 @@ RAD_S_PER_RPM = 2.0 * math.pi / 60.0
 NM_PER_KLBF_FT = float((1.0 * ureg("klbf * ft")).to("N * m").magnitude)
 
 
-class UnitError(TwinError):
+class UnitError(ReplayError):
     """A unit is unknown or does not fit the quantity."""
 
 

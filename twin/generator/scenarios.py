@@ -12,10 +12,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from replay import ReplayError
-from replay.sensors import Channel, StreamSpec
 from replay.topics import DOWNHOLE, SURFACE
-from twin.units import to_si
+from replay.units import to_si
+from twin.errors import GeneratorError
+from twin.generator.sensors import Channel, StreamSpec
 
 LBF_N = to_si(1.0, "force_pound", "N")
 KN = 1e3
@@ -258,6 +258,6 @@ def scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
     except KeyError:
-        raise ReplayError(
+        raise GeneratorError(
             f"unknown scenario {name!r} (known: {', '.join(sorted(SCENARIOS))})"
         ) from None

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replay import ReplayError
 from replay.quantities import convert, unit_of
+from twin.errors import GeneratorError
 
 SIGNIFICANT_DIGITS = 7  # reporting resolution of every measured value
 
@@ -33,7 +33,7 @@ class Channel:
 
     def __post_init__(self) -> None:
         if self.encoder_ticks is not None and not self.source.endswith("_rad"):
-            raise ReplayError(
+            raise GeneratorError(
                 f"encoder channel {self.field} needs an angle source, got {self.source}"
             )
 
@@ -55,9 +55,9 @@ class StreamSpec:
 
     def __post_init__(self) -> None:
         if not (self.rate_hz > 0 and math.isfinite(self.rate_hz)):
-            raise ReplayError(f"{self.topic}: sample rate must be > 0 Hz, got {self.rate_hz!r}")
+            raise GeneratorError(f"{self.topic}: sample rate must be > 0 Hz, got {self.rate_hz!r}")
         if not 0 <= self.interval_spread < 0.5:
-            raise ReplayError(f"{self.topic}: interval spread must be in [0, 0.5)")
+            raise GeneratorError(f"{self.topic}: interval spread must be in [0, 0.5)")
 
     @property
     def period_s(self) -> float:
@@ -125,7 +125,7 @@ def measure(
     out: dict[str, np.ndarray] = {}
     for ch in spec.channels:
         if ch.source not in truth:
-            raise ReplayError(f"{spec.topic}.{ch.field}: no true channel {ch.source!r}")
+            raise GeneratorError(f"{spec.topic}.{ch.field}: no true channel {ch.source!r}")
         x = truth[ch.source]
         if ch.encoder_ticks is not None:
             si = encoder_speed(t_fine, x, t, ch.encoder_ticks, spec.period_s)

@@ -4,7 +4,7 @@
    its schedule at the scenario's step.
 2. Downhole channels pass through the truth model's sensor effects
    (``Model.sense_downhole``, e.g. ``sensor_delay``).
-3. Each stream is acquired by its sensor models (``replay.sensors``) and stamped on its own
+3. Each stream is acquired by its sensor models (``twin.generator.sensors``) and stamped on its own
    clock; the truth topic holds the true bit speed, TOB, WOB and top speed on the true
    clock, at the downhole rate.
 4. Everything goes to one MCAP log in time order with the ``rig`` and ``scenario``
@@ -23,10 +23,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from replay import ReplayError
-from replay.mcaplog import LIBRARY, LogWriter, rig_record
-from replay.scenarios import Scenario, scenario
-from replay.sensors import (
+from replay.mcaplog import LIBRARY, LogWriter
+from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE, TRUTH
+from replay.units import RAD_S_PER_RPM
+from twin.data import model_path, rig_path
+from twin.errors import GeneratorError
+from twin.generator.scenarios import Scenario, scenario
+from twin.generator.sensors import (
     Channel,
     StreamSpec,
     kept_after_dropouts,
@@ -35,12 +38,9 @@ from replay.sensors import (
     sample_times,
     stamps_ns,
 )
-from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE, TRUTH
-from twin.data import model_path, rig_path
 from twin.physics.model import Model, build_effect, load_model
-from twin.rig import LumpedChain, load_rig
+from twin.rig import LumpedChain, load_rig, rig_metadata
 from twin.sim.simulator import Drive, SimResult, simulate
-from twin.units import RAD_S_PER_RPM
 
 DEFAULT_T0_NS = 1_704_067_200_000_000_000  # 2024-01-01T00:00:00Z
 DOWNHOLE_SOURCES = ("omega_bit_rad_s", "phi_bit_rad", "tob_nm", "downhole_torque_nm", "wob_n")
@@ -82,18 +82,18 @@ def parse_effect(text: str) -> tuple[str, dict[str, Any]]:
     for item in filter(None, (p.strip() for p in rest.split(","))):
         k, eq, v = item.partition("=")
         if not eq or not k.strip():
-            raise ReplayError(f"--effect {text!r}: {item!r} is not k=v")
+            raise GeneratorError(f"--effect {text!r}: {item!r} is not k=v")
         try:
             params[k.strip()] = int(v)
         except ValueError:
             try:
                 params[k.strip()] = float(v)
             except ValueError:
-                raise ReplayError(
+                raise GeneratorError(
                     f"--effect {text!r}: {k.strip()} = {v!r} is not a number"
                 ) from None
     if not name.strip():
-        raise ReplayError(f"--effect {text!r}: no effect name")
+        raise GeneratorError(f"--effect {text!r}: no effect name")
     return name.strip(), params
 
 
@@ -273,7 +273,7 @@ def generate(settings: GenerateSettings, out: str | Path) -> GenerateReport:
     sc = _with_rates(scenario(settings.scenario), settings)
     duration = sc.duration_s if settings.duration_s is None else settings.duration_s
     if not (duration > 0 and math.isfinite(duration)):
-        raise ReplayError(f"--duration must be > 0 s, got {duration!r}")
+        raise GeneratorError(f"--duration must be > 0 s, got {duration!r}")
     chain = load_rig(rig_path(sc.rig))
     model = truth_model(load_model(model_path(sc.model)), settings.effects)
     t_knots, top_rpm, wob_knots = sc.schedule(duration)
@@ -292,7 +292,7 @@ def generate(settings: GenerateSettings, out: str | Path) -> GenerateReport:
         "truth_model": model.yaml_text(),
     }
     with LogWriter(out) as w:
-        w.add_metadata(META_RIG, rig_record(rig_path(sc.rig)))
+        w.add_metadata(META_RIG, rig_metadata(rig_path(sc.rig)))
         w.add_metadata(META_SCENARIO, scenario_record)
         for _, topic, fields in messages:
             w.write_fields(topic, fields)
@@ -344,7 +344,7 @@ def write_simulation(
         sc, res, chain, model, res.omega_top_rad_s, res.wob_n, duration, DEFAULT_T0_NS, 0
     )
     with LogWriter(path) as w:
-        w.add_metadata(META_RIG, rig_record(chain.yaml_text()))
+        w.add_metadata(META_RIG, rig_metadata(chain.yaml_text()))
         w.add_metadata(META_SCENARIO, {"name": "simulate", "truth_model": model.yaml_text()})
         for _, topic, fields in messages:
             w.write_fields(topic, fields)
