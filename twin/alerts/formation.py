@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from replay.units import RAD_S_PER_RPM
-from twin.alerts import evolve
 from twin.alerts.rolling import Rolling
+from twin.frozen import evolve
 
 NAMES = ("mu", "mse_pa", "doc_m", "mu_slope_per_rpm", "tob_nm", "wob_n", "bit_rpm")
 DETECTED = (0, 1)  # indices of NAMES the CUSUM watches

@@ -20,11 +20,12 @@ from typing import Any
 
 from replay.codec import Message
 from replay.units import RAD_S_PER_RPM
-from twin.alerts import AlertError, evolve, formation, stickslip
+from twin.alerts import AlertError, formation, stickslip
 from twin.alerts.formation import FormationEvent, FormationSettings, FormationState
 from twin.alerts.operating import Operating, OperatingSettings
 from twin.alerts.stickslip import CLASSES, Evaluation, StickSlipSettings, StickSlipState
 from twin.analysis.stability import StabilityMap
+from twin.frozen import evolve
 
 BIT_SOURCES = ("auto", "downhole", "bit_state")
 SEVERITY = {"none": "info", "mild": "info", "moderate": "warning", "severe": "critical"}

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from replay.units import RAD_S_PER_RPM
-from twin.alerts import evolve
+from twin.frozen import evolve
 
 M_H_PER_M_S = 3600.0
 MIN_WOB_TOLERANCE_N = 1.0

@@ -27,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from replay.units import RAD_S_PER_RPM
-from twin.alerts import AlertError, evolve
+from twin.alerts import AlertError
 from twin.alerts.rolling import Rolling
 from twin.analysis.stability import CONVENTIONS, StabilityMap, stick_slip_index_pct
+from twin.frozen import evolve
 
 CLASSES = ("none", "mild", "moderate", "severe")
 FREQ_GRID_HZ = 20.0  # bit speed resampled to this rate for the spectrum
