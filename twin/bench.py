@@ -154,8 +154,8 @@ def bench_estimator(duration_s: float = 30.0) -> dict[str, Any]:
 
     from replay import codec
     from replay.mcaplog import read_log
+    from twin.estimate.config import FilterConfig
     from twin.estimate.estimator import Estimator
-    from twin.estimate.filter import FilterConfig
     from twin.estimate.offline import config_for_log
     from twin.services.smoother_process import SmootherProcess
 

@@ -16,8 +16,8 @@ import pytest
 from replay import codec
 from replay.mcaplog import read_log
 from twin.data import model_path, rig_path
+from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator
-from twin.estimate.filter import FilterConfig
 from twin.estimate.offline import config_for_log, run_log, score
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import build_effect, load_model
@@ -173,7 +173,7 @@ def test_divergence_reinitializes_and_reports(field: Path) -> None:
     assert est.counters["reinit"] >= 1
     assert any(e.reinitialized for e in bad)
     assert all(np.isfinite([e.bit_rpm, e.bit_rpm_std, e.tob_nm, e.tob_nm_std]).all() for e in bad)
-    assert np.all(np.isfinite(est.state.p))
+    assert np.all(np.isfinite(est.state.ekf.p))
 
 
 @pytest.mark.parametrize("seed", _seeds(2))
@@ -227,8 +227,8 @@ def test_model_reload_keeps_the_state(field: Path) -> None:
     est = _estimator(field)
     for m in msgs:
         est.push(m)
-    before = est.state.xa.copy()
+    before = est.state.ekf.xa.copy()
     stribeck = replace(MODEL, name="with-stribeck").with_effect(build_effect("stribeck", {}))
     assert est.reload(stribeck)
-    assert np.array_equal(est.state.xa, before)
+    assert np.array_equal(est.state.ekf.xa, before)
     assert est.model.effect_names() == ["stribeck"]

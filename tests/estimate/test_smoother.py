@@ -13,9 +13,10 @@ from replay import codec
 from replay.mcaplog import read_log
 from replay.units import RAD_S_PER_RPM
 from twin.data import model_path
+from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import build_filter
-from twin.estimate.filter import FilterConfig, StepRecord
 from twin.estimate.offline import chain_of_log, config_for_log
+from twin.estimate.output import StepRecord
 from twin.estimate.smoother import FixedLagSmoother
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model

@@ -31,7 +31,7 @@ from replay.zenoh_io import ZenohSettings, open_session
 from twin.alerts.node import NodeConfig
 from twin.alerts.service import AlertService
 from twin.data import model_path, rig_path
-from twin.estimate.filter import FilterConfig
+from twin.estimate.config import FilterConfig
 from twin.generator import GenerateSettings, generate
 from twin.rig import load_rig
 from twin.services.twin_service import TwinService

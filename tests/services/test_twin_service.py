@@ -124,7 +124,7 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
     stretch of one stream can arrive before the other. The worker merges the streams by
     sample time, so the service estimates what the offline run over the log does, in real
     time and smoothed (the service's smoother runs in a process of its own)."""
-    from twin.estimate.filter import FilterConfig
+    from twin.estimate.config import FilterConfig
     from twin.estimate.offline import config_for_log, run_log
     from twin.physics.model import load_model
     from twin.rig import load_rig

@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.estimate.filter import FilterConfig
+    from twin.estimate.config import FilterConfig
     from twin.estimate.offline import estimate_file
     from twin.physics.model import load_model
     from twin.rig import load_rig

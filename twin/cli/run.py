@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
     from replay.zenoh_io import open_service_session, stop_on_signals
-    from twin.estimate.filter import FilterConfig
+    from twin.estimate.config import FilterConfig
     from twin.rig import load_rig
     from twin.services.twin_service import TwinService
 

@@ -6,12 +6,15 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from replay.codec import Message
-from twin.estimate.filter import BitEstimate, Filter, FilterConfig, FilterState
+from twin.estimate.config import FilterConfig
+from twin.estimate.filter import Filter, FilterState, Running, Waiting
+from twin.estimate.output import BitEstimate, Outputs
 from twin.estimate.process import ProcessModel, coarse_chain
 from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate, Smoother
+from twin.frozen import evolve
 from twin.physics.model import Model
 from twin.rig import LumpedChain
 
@@ -76,7 +79,7 @@ class Estimator:
         step = self._after(out)
         return Step(step.estimates, step.smoothed + tuple(self.smoother.flush()), step.events)
 
-    def _after(self, out) -> Step:  # type: ignore[no-untyped-def]
+    def _after(self, out: Outputs) -> Step:
         for e in out.events:
             self.counters[e.split(":")[0]] += 1
         if out.estimates:
@@ -93,13 +96,13 @@ class Estimator:
         self.filter = new
         self.counters["model_reloads"] += 1
         s = self.state
-        if not s.started or new.n != old.n or s.aux is None:
-            self.state = replace(new.initial_state(), t0_ns=s.t0_ns)
+        if not isinstance(s, Running) or new.n != old.n:
+            self.state = Waiting(t0_ns=s.t0_ns)
             self.smoother = self._smoother()
             return False
         rest = new.process.stepper.rest_state()
         z_eff = list(rest.z_eff)
-        z_eff[-1] = s.aux.z_eff[-1]
-        aux = s.aux._replace(z_law=rest.z_law, z_eff=tuple(z_eff))
-        self.state = replace(s, aux=aux)
+        z_eff[-1] = s.ekf.aux.z_eff[-1]
+        aux = s.ekf.aux._replace(z_law=rest.z_law, z_eff=tuple(z_eff))
+        self.state = evolve(s, ekf=evolve(s.ekf, aux=aux))
         return True

@@ -19,7 +19,7 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-from twin.estimate.filter import RESOLVE_FRACTION_OF_TRAVEL, BitEstimate, Innovation
+from twin.estimate.output import RESOLVE_FRACTION_OF_TRAVEL, BitEstimate, Innovation
 from twin.estimate.smoother import SmoothedEstimate
 
 RPM_LIMIT = 1000.0  # the schema's physical limit

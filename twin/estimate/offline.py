@@ -22,9 +22,11 @@ from replay import codec
 from replay.mcaplog import Log, LogWriter, read_log
 from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
 from twin.estimate import EstimationError
+from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator
-from twin.estimate.filter import MEASURED, BitEstimate, FilterConfig
 from twin.estimate.health import bit_state_fields, health_fields, smoothed_fields
+from twin.estimate.intake import MEASURED
+from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
 from twin.physics.model import Model
 from twin.rig import LumpedChain, parse_rig

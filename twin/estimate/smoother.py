@@ -35,7 +35,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv
 
 from replay.units import RAD_S_PER_RPM
-from twin.estimate.filter import StepRecord, bit_variance
+from twin.estimate.output import StepRecord, bit_variance
 
 
 class SmoothedEstimate(NamedTuple):

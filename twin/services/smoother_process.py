@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import TwinError
-from twin.estimate.filter import StepRecord
+from twin.estimate.output import StepRecord
 from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate
 
 SLOTS = 1024  # step records in flight: 0.5 s of a 20x replay's grid steps

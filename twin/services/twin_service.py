@@ -60,8 +60,8 @@ from replay.topics import (
 )
 from replay.zenoh_io import json_encoding
 from twin.errors import EXPECTED_ERRORS
+from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator, Step
-from twin.estimate.filter import FilterConfig
 from twin.estimate.health import (
     bit_state_fields,
     health_fields,

@@ -1,0 +1,74 @@
+"""Wire intake of the filter: a ``replay.codec.Message`` of topic ``surface`` or
+``downhole`` as the filter sees it, a ``Sample`` on the filter's clock with SI values of the
+model's channels.
+
+Times are seconds from the first message on the surface clock (the downhole clock is mapped
+onto it with the configured offset and drift).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import NamedTuple
+
+from replay.codec import Message
+from replay.units import RAD_S_PER_RPM
+from twin.estimate.config import FilterConfig
+from twin.estimate.process import ProcessModel
+from twin.sim.linear import KINEMATIC
+
+SURFACE = "surface"
+DOWNHOLE = "downhole"
+
+# Fields of each stream and the model channel each one measures (SI conversion factor).
+MEASURED: dict[str, tuple[tuple[str, str, float], ...]] = {
+    SURFACE: (
+        ("rpm", "top_speed", RAD_S_PER_RPM),
+        ("torque_nm", "surface_torque", 1.0),
+        ("motor_torque_nm", "motor_torque", 1.0),
+    ),
+    DOWNHOLE: (("rpm", "bit_speed", RAD_S_PER_RPM), ("torque_nm", "downhole_torque", 1.0)),
+}
+
+
+class Sample(NamedTuple):
+    """A message on the filter's clock: stream, time (s from t0) and SI values (the
+    filter's per-message records are named tuples: built several times a message)."""
+
+    stream: str
+    t_s: float
+    t_ns: int  # the message's own stamp
+    values: Mapping[str, float]  # channel -> SI value (measured channels)
+    u: float | None  # top input carried (surface)
+    wob_n: float | None
+
+
+def sample(msg: Message, t0_ns: int, config: FilterConfig, process: ProcessModel) -> Sample | None:
+    """A message as the filter of ``process`` sees it, or None for a stream it does not
+    use."""
+    stream = msg.topic
+    if stream == DOWNHOLE and not config.use_downhole:
+        return None
+    if stream not in MEASURED:
+        return None
+    t = (msg.t_ns - t0_ns) / 1e9
+    if stream == DOWNHOLE:
+        c = config
+        t = (t - c.downhole_clock_offset_s) / (1.0 + c.downhole_clock_drift_ppm * 1e-6)
+    values = {}
+    for fname, channel, factor in MEASURED[stream]:
+        v = msg.get(fname)
+        if v is not None and channel in process.channels:
+            values[channel] = float(v) * factor
+    u = None
+    if stream == SURFACE:
+        name = process.input_name()
+        raw = msg.get(name)
+        if raw is None and name == "setpoint_rpm":
+            raw = msg.get("rpm")
+        if raw is not None:
+            u = float(raw) * (RAD_S_PER_RPM if name.endswith("rpm") else 1.0)
+        if process.top_mode == KINEMATIC:
+            values.pop("top_speed", None)  # the input, not a measurement
+    wob = msg.get("wob_n")
+    return Sample(stream, t, msg.t_ns, values, u, None if wob is None else float(wob))
