@@ -24,8 +24,8 @@ from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFA
 from twin.estimate import EstimationError
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator
-from twin.estimate.health import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.intake import MEASURED
+from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
 from twin.physics.model import Model

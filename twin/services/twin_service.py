@@ -18,7 +18,7 @@ sequence numbers (attachments) reveal it: ``missed_<topic>``/``gaps_<topic>`` in
 (``replay.sequence.SequenceTracker``). When no surface sample has arrived for
 ``max(STALE_AFTER_S, STALE_AFTER_PERIODS`` surface intervals) and none waits in the queue,
 the estimate is stale: every ``STALE_EVERY_S`` the worker publishes the last estimate
-flagged ``stale: true`` with its std growing (``twin.estimate.health.stale_bit_state_fields``)
+flagged ``stale: true`` with its std growing (``twin.estimate.messages.stale_bit_state_fields``)
 and health turns degraded and says so; the first fresh sample ends it. Without downhole
 samples the filter runs surface-only and goes back to fused when they return
 (``FilterConfig.fused_timeout_s``). Every ``bit_state`` carries its own sequence number,
@@ -62,7 +62,7 @@ from replay.zenoh_io import json_encoding
 from twin.errors import EXPECTED_ERRORS
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator, Step
-from twin.estimate.health import (
+from twin.estimate.messages import (
     bit_state_fields,
     health_fields,
     smoothed_fields,
