@@ -9,11 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from twin.data import model_path, rig_path
-from twin.diagnose import DiagnosisError
-from twin.diagnose.calibrate import apply, value_of
+from twin.data import model_path
 from twin.physics.model import load_model
-from twin.rig import load_rig
 
 TRUE_MU = 0.07  # sliding friction of the SNL truth model (twin/data/models/snl-lab-model.yaml)
 
@@ -75,19 +72,3 @@ def test_a_parameter_the_data_cannot_see_is_refused(generated, twin_any, tmp_pat
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "not identifiable" in proc.stderr and "rig.inertias.0" in proc.stderr
     assert not out.exists()
-
-
-def test_parameter_names_are_checked() -> None:
-    chain = load_rig(rig_path("aberdeen-lab"))
-    model = load_model(model_path("aberdeen-lab-model"))
-    assert value_of("law.gamma", chain, model) == 2.0
-    assert value_of("borehole_friction.mu", chain, model) == 0.3
-    with pytest.raises(DiagnosisError, match="no effect 'stribeck'"):
-        value_of("stribeck.delta_mu", chain, model)
-    with pytest.raises(DiagnosisError, match="rig parameter"):
-        value_of("rig.stiffness", chain, model)
-    with pytest.raises(DiagnosisError, match="has 2 stiffness"):
-        value_of("rig.stiffness.5", chain, model)
-    new_chain, new_model = apply(chain, model, {"rig.stiffness.0": 6.0, "law.gamma": 3.0})
-    assert new_chain.stiffness_nm_rad[0] == 6.0 and chain.stiffness_nm_rad[0] == 5.22
-    assert new_model.law.params()["gamma"] == 3.0

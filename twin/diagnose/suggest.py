@@ -30,18 +30,11 @@ from typing import Any
 import numpy as np
 
 from twin.diagnose import DiagnosisError
-from twin.diagnose.bounds import FIT_SPECS, param_for
-from twin.diagnose.calibrate import (
-    FitResult,
-    Param,
-    Search,
-    refine,
-    scan,
-    unrefined,
-)
+from twin.diagnose.bounds import FIT_SPECS, Param, param_for
 from twin.diagnose.compare import Prediction, predict
 from twin.diagnose.data import Measured, Series, noise_std, smooth
 from twin.diagnose.evidence import Evidence, Residuals, signature
+from twin.diagnose.fitting import FitResult, Search, refine, scan, unrefined
 from twin.diagnose.windows import Windows
 from twin.errors import EXPECTED_ERRORS
 from twin.physics.base import EFFECTS, EffectBase
