@@ -16,14 +16,14 @@ from twin.data import model_path
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import build_filter
 from twin.estimate.offline import chain_of_log, config_for_log
-from twin.estimate.output import StepRecord
+from twin.estimate.output import GridStep
 from twin.estimate.smoother import FixedLagSmoother
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[StepRecord], int]:
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[GridStep], int]:
     """The filter's step records over 12 s of the field log in stick-slip, surface only,
     and the bit speed's index in the state."""
     path = tmp_path_factory.mktemp("sm") / "field.mcap"
@@ -41,7 +41,7 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[StepRecord], int
     return out + list(step.records), filt.ib
 
 
-def _textbook_rts(recs: list[StepRecord]) -> list[np.ndarray]:
+def _textbook_rts(recs: list[GridStep]) -> list[np.ndarray]:
     """x_k|N by the plain recursion with an explicit inverse of P_k+1|k."""
     xs = [r.x_post for r in recs]
     ps = [r.p_post for r in recs]
@@ -54,7 +54,7 @@ def _textbook_rts(recs: list[StepRecord]) -> list[np.ndarray]:
 
 
 def test_a_lag_longer_than_the_data_gives_the_full_rts_solution(
-    run: tuple[list[StepRecord], int],
+    run: tuple[list[GridStep], int],
 ) -> None:
     records, ib = run
     sm = FixedLagSmoother(len(records) + 10, bit_index=ib)
@@ -71,7 +71,7 @@ def test_a_lag_longer_than_the_data_gives_the_full_rts_solution(
 
 
 def test_passes_and_their_estimates_are_spread_over_the_steps(
-    run: tuple[list[StepRecord], int],
+    run: tuple[list[GridStep], int],
 ) -> None:
     records, ib = run
     lag = 150

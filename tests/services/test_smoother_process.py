@@ -16,7 +16,7 @@ from twin.data import model_path
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import build_filter
 from twin.estimate.offline import chain_of_log, config_for_log
-from twin.estimate.output import StepRecord
+from twin.estimate.output import GridStep
 from twin.estimate.smoother import FixedLagSmoother
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import load_model
@@ -26,7 +26,7 @@ LAG = 150
 
 
 @pytest.fixture(scope="module")
-def records(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[StepRecord], int]:
+def records(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[GridStep], int]:
     """The filter's step records over 12 s of the field log (fused), and the bit index."""
     path = tmp_path_factory.mktemp("smp") / "field.mcap"
     generate(GenerateSettings("field", duration_s=12.0, seed=2, surface_hz=50.0), path)
@@ -45,12 +45,12 @@ def records(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[StepRecord],
     return out, filt.ib
 
 
-def _surface_samples(recs: list[StepRecord]) -> int:
+def _surface_samples(recs: list[GridStep]) -> int:
     return sum(len(r.surface_t_ns) for r in recs)
 
 
 def test_same_estimates_as_the_smoother_in_process(
-    records: tuple[list[StepRecord], int],
+    records: tuple[list[GridStep], int],
 ) -> None:
     recs, ib = records
     inproc = FixedLagSmoother(LAG, ib)
@@ -70,7 +70,7 @@ def test_same_estimates_as_the_smoother_in_process(
 
 
 def test_a_killed_process_is_started_again_and_its_loss_counted(
-    records: tuple[list[StepRecord], int],
+    records: tuple[list[GridStep], int],
 ) -> None:
     recs, ib = records
     sp = SmootherProcess()
@@ -98,7 +98,7 @@ def test_a_killed_process_is_started_again_and_its_loss_counted(
 
 
 def test_a_stalled_process_does_not_block_the_caller(
-    records: tuple[list[StepRecord], int],
+    records: tuple[list[GridStep], int],
 ) -> None:
     recs, ib = records
     sp = SmootherProcess(slots=8)

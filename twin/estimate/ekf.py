@@ -29,7 +29,7 @@ from twin.estimate.process import ProcessModel
 from twin.frozen import evolve
 from twin.physics.base import BitContext
 from twin.sim.linear import TORQUE
-from twin.sim.simulator import StepState
+from twin.sim.simulator import StringState
 
 T = TypeVar("T")
 
@@ -44,8 +44,8 @@ class EkfState:
     k: int  # grid index of the current estimate
     xa: np.ndarray
     p: np.ndarray
-    aux: StepState
-    # prior and Jacobian of the current grid step, kept for its StepRecord
+    aux: StringState
+    # prior and Jacobian of the current grid step, kept for its GridStep
     x_prior: np.ndarray
     p_prior: np.ndarray
     f: np.ndarray
@@ -151,7 +151,7 @@ class Ekf:
             return abs(s.u)
         return abs(s.values.get("top_speed", 0.0))
 
-    def _initial(self, s: Sample, u: float, wob_n: float) -> tuple[np.ndarray, StepState]:
+    def _initial(self, s: Sample, u: float, wob_n: float) -> tuple[np.ndarray, StringState]:
         """At rest or in steady rotation at ``u``: whichever predicts the first sample's
         channels better (a set point just above zero on a string still at rest, or a
         log that starts while drilling)."""
@@ -172,7 +172,7 @@ class Ekf:
 
         return steady if misfit(steady[0]) <= misfit(rest[0]) else rest
 
-    def _static_torque(self, aux: StepState, wob_n: float) -> float:
+    def _static_torque(self, aux: StringState, wob_n: float) -> float:
         st = self.process.stepper
         ctx = BitContext(0.0, 0.0, 0.0, wob_n, 0.0, st.chain.bit_depth_m, st.chain.bit_radius_m)
         ctx = st.bit.context(ctx, list(aux.z_eff))
@@ -215,7 +215,7 @@ class Ekf:
         self, e: EkfState, k_target: int, u_target: float
     ) -> tuple[EkfState, list[EkfState]]:
         """Grid steps up to ``k_target``; the input ramps linearly to ``u_target``. Also
-        the state at each grid step left behind (for its StepRecord)."""
+        the state at each grid step left behind (for its GridStep)."""
         passed: list[EkfState] = []
         n_steps = k_target - e.k
         if n_steps <= 0:
@@ -313,7 +313,7 @@ class Ekf:
         x_new, aux = self._stick_projection(x_new, e.aux)
         return evolve(e, xa=x_new, p=p_new, aux=aux, acc=acc), nis, len(names)
 
-    def _stick_projection(self, xa: np.ndarray, aux: StepState) -> tuple[np.ndarray, StepState]:
+    def _stick_projection(self, xa: np.ndarray, aux: StringState) -> tuple[np.ndarray, StringState]:
         """An update that takes the bit speed to or below zero puts it in stick (the bit
         drills forward; the Stepper decides at the next step whether it breaks away)."""
         w = float(xa[self.ib])
@@ -323,7 +323,7 @@ class Ekf:
             xa[self.ib] = 0.0
             w = 0.0
         a = aux
-        return xa, StepState(a.x, w, a.alpha_rad_s2, a.phi_bit_rad, stuck, a.z_law, a.z_eff)
+        return xa, StringState(a.x, w, a.alpha_rad_s2, a.phi_bit_rad, stuck, a.z_law, a.z_eff)
 
     def _measured(self, stream: str, names: tuple[str, ...]) -> tuple[np.ndarray, ...]:
         """For a set of channels of a stream: their rows in the channel maps, h_x, h_u,

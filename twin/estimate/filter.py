@@ -29,9 +29,9 @@ from twin.estimate.output import (
     RESOLVE_FRACTION_OF_TRAVEL,
     SURFACE_ONLY,
     BitEstimate,
+    GridStep,
     Innovation,
     Outputs,
-    StepRecord,
     bit_variance,
 )
 from twin.estimate.process import ProcessModel
@@ -115,7 +115,7 @@ class Filter:
 
     def _release(self, state: FilterState, flush: bool) -> tuple[FilterState, Outputs]:
         estimates: list[BitEstimate] = []
-        records: list[StepRecord] = []
+        records: list[GridStep] = []
         events: list[str] = []
         while (released := state.window.release(self.config.reorder_window_s, flush)) is not None:
             window, head = released
@@ -146,7 +146,7 @@ class Filter:
 
     def _apply(
         self, state: FilterState, s: Sample
-    ) -> tuple[FilterState, BitEstimate | None, list[StepRecord], list[str]]:
+    ) -> tuple[FilterState, BitEstimate | None, list[GridStep], list[str]]:
         """Predict to a released sample and update with it."""
         events: list[str] = []
         if isinstance(state, Waiting):
@@ -202,9 +202,9 @@ class Filter:
         fused = t_s - state.last_downhole_s <= self.config.fused_timeout_s
         return FUSED if fused else SURFACE_ONLY
 
-    def _record(self, state: Running, e: EkfState) -> StepRecord:
+    def _record(self, state: Running, e: EkfState) -> GridStep:
         """The record of grid step ``e.k`` (``state``: the filter around it)."""
-        return StepRecord(
+        return GridStep(
             k=e.k,
             x_prior=e.x_prior,
             p_prior=e.p_prior,

@@ -40,7 +40,7 @@ class BitEstimate:
     reinitialized: bool
 
 
-class StepRecord(NamedTuple):
+class GridStep(NamedTuple):
     """One grid step as the smoother needs it: prior, Jacobian into it, final posterior,
     and the surface samples (their stamps) applied there."""
 
@@ -62,7 +62,7 @@ class StepRecord(NamedTuple):
 @dataclass(frozen=True)
 class Outputs:
     estimates: tuple[BitEstimate, ...] = ()
-    records: tuple[StepRecord, ...] = ()
+    records: tuple[GridStep, ...] = ()
     events: tuple[str, ...] = ()  # "stale_downhole", "reinit: ...", ...
 
 

@@ -45,7 +45,7 @@ from twin.physics.base import BitContext, EffectBase, State
 from twin.physics.model import Model
 from twin.rig import LumpedChain, chain_from_dict
 from twin.sim.linear import KINEMATIC, TORQUE
-from twin.sim.simulator import Stepper, StepState
+from twin.sim.simulator import Stepper, StringState
 
 N_AUG = 2  # scale, offset
 DEFAULT_ELEMENT_LENGTH_M = 400.0
@@ -172,34 +172,34 @@ class ProcessModel:
             return "motor_torque_nm"
         return "setpoint_rpm" if self.model.top_boundary == "setpoint" else "rpm"
 
-    def step_state(self, xa: np.ndarray, aux: StepState) -> StepState:
+    def string_state(self, xa: np.ndarray, aux: StringState) -> StringState:
         """The Stepper's state for the augmented mean ``xa`` with the memory of ``aux``."""
         z_eff = list(aux.z_eff)
         z_eff[self._i_corr] = (float(xa[self.i_scale]), float(xa[self.i_offset]))
         w = float(xa[self.bit_index])
-        return StepState(
+        return StringState(
             xa[: self.n_x], w, aux.alpha_rad_s2, aux.phi_bit_rad, aux.stuck, aux.z_law, tuple(z_eff)
         )
 
-    def initial(self, u: float, wob_n: float, moving: bool) -> tuple[np.ndarray, StepState]:
+    def initial(self, u: float, wob_n: float, moving: bool) -> tuple[np.ndarray, StringState]:
         """Augmented mean and memory at rest or in steady rotation at input ``u``."""
         if moving and self.top_mode != TORQUE:
             s, _ = self.stepper.steady_state(u, wob_n)
         else:
             s = self.stepper.rest_state()
         xa = np.concatenate([s.x, [1.0, 0.0]])
-        return xa, self.step_state(xa, s)
+        return xa, self.string_state(xa, s)
 
     def predicted(self, xa: np.ndarray, u: float, channels: Sequence[str]) -> np.ndarray:
         """The channels' values in state ``xa`` at input ``u``."""
         return np.array([self.channels[c].h_x @ xa + self.channels[c].h_u * u for c in channels])
 
     def propagate(
-        self, xa: np.ndarray, aux: StepState, t_s: float, u0: float, u1: float, wob_n: float
-    ) -> tuple[np.ndarray, StepState, np.ndarray, float, np.ndarray]:
+        self, xa: np.ndarray, aux: StringState, t_s: float, u0: float, u1: float, wob_n: float
+    ) -> tuple[np.ndarray, StringState, np.ndarray, float, np.ndarray]:
         """One step: (mean, memory, F, TOB held over the step, its gradient in ``xa``)."""
         stepper = self.stepper
-        s = self.step_state(xa, aux)
+        s = self.string_state(xa, aux)
         ib = self.bit_index
         x_free = stepper.free_prediction(s, t_s, u0, u1)
         w_free = float(x_free[ib])
@@ -230,7 +230,7 @@ class ProcessModel:
         return x_new, s1, f, t_base, grad
 
     def _perturbed(
-        self, s: StepState, which: int, h: float, w_free: float, t_s: float, wob_n: float
+        self, s: StringState, which: int, h: float, w_free: float, t_s: float, wob_n: float
     ) -> float:
         z_eff = list(s.z_eff)
         z = list(z_eff[self._i_corr])
@@ -247,9 +247,11 @@ class ProcessModel:
 
 
 # Stepper states differing in one field, built directly (the Jacobian's hot path).
-def _with_omega(s: StepState, omega_rad_s: float) -> StepState:
-    return StepState(s.x, omega_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
+def _with_omega(s: StringState, omega_rad_s: float) -> StringState:
+    return StringState(s.x, omega_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, s.z_eff)
 
 
-def _with_z_eff(s: StepState, z_eff: tuple[State, ...]) -> StepState:
-    return StepState(s.x, s.omega_bit_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, z_eff)
+def _with_z_eff(s: StringState, z_eff: tuple[State, ...]) -> StringState:
+    return StringState(
+        s.x, s.omega_bit_rad_s, s.alpha_rad_s2, s.phi_bit_rad, s.stuck, s.z_law, z_eff
+    )

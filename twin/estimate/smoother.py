@@ -1,6 +1,6 @@
 """Fixed-lag Rauch-Tung-Striebel smoother over the filter's grid steps.
 
-The filter hands over one ``StepRecord`` per grid step (prior, Jacobian into it,
+The filter hands over one ``GridStep`` per grid step (prior, Jacobian into it,
 posterior). Once ``lag + block`` records are buffered, one backward pass
 
     G_k = P_k|k F_{k+1}^T P_{k+1|k}^-1
@@ -35,7 +35,7 @@ import numpy as np
 from scipy.linalg.lapack import dposv
 
 from replay.units import RAD_S_PER_RPM
-from twin.estimate.output import StepRecord, bit_variance
+from twin.estimate.output import GridStep, bit_variance
 
 
 class SmoothedEstimate(NamedTuple):
@@ -53,7 +53,7 @@ class Smoother(Protocol):
 
     lag: int  # grid steps
 
-    def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]: ...
+    def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]: ...
 
     def flush(self) -> list[SmoothedEstimate]: ...
 
@@ -65,15 +65,15 @@ class FixedLagSmoother:
         self.lag = max(1, int(lag_steps))
         self.block = max(1, block_steps if block_steps is not None else self.lag // 2)
         self.ib = bit_index
-        self._buf: deque[StepRecord] = deque()
+        self._buf: deque[GridStep] = deque()
         # G_k of every buffered record but the newest, computed once as its successor
         # arrives: the backward pass is then matrix products only
         self._gains: deque[np.ndarray] = deque()
-        self._before: tuple[np.ndarray, np.ndarray, StepRecord] | None = None
+        self._before: tuple[np.ndarray, np.ndarray, GridStep] | None = None
         self._pass: _Pass | None = None
         self._out: _Emission | None = None  # a finished pass whose estimates go out
 
-    def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
+    def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]:
         out: list[SmoothedEstimate] = []
         for r in records:
             if self._buf and r.k != self._buf[-1].k + 1:
@@ -152,7 +152,7 @@ class _Emission:
     """A finished pass handing out its estimates, ``per_step`` records per grid step."""
 
     pas: _Pass
-    before: tuple[np.ndarray, np.ndarray, StepRecord] | None
+    before: tuple[np.ndarray, np.ndarray, GridStep] | None
     per_step: int
     j: int = 0  # next record to emit
 
@@ -161,7 +161,7 @@ class _Pass:
     """One backward pass over a snapshot of the buffer, run a few steps at a time; the
     smoothed states of its oldest ``count`` records are final once it is ``done``."""
 
-    def __init__(self, recs: list[StepRecord], gains: list[np.ndarray], count: int) -> None:
+    def __init__(self, recs: list[GridStep], gains: list[np.ndarray], count: int) -> None:
         n = len(recs)
         self.recs, self.gains, self.count = recs, gains, count
         self.xs: list[np.ndarray] = [np.empty(0)] * n
@@ -187,7 +187,7 @@ class _Pass:
         return self.done
 
 
-def _gain(r: StepRecord, nxt: StepRecord) -> np.ndarray:
+def _gain(r: GridStep, nxt: GridStep) -> np.ndarray:
     """G_k = P_k|k F_{k+1}^T P_{k+1|k}^+ . States known exactly in the prior (zero
     variance) carry no correction: the pseudo-inverse leaves them out."""
     fp = nxt.f @ r.p_post

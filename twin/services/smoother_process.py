@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from twin.errors import TwinError
-from twin.estimate.output import StepRecord
+from twin.estimate.output import GridStep
 from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate
 
 SLOTS = 1024  # step records in flight: 0.5 s of a 20x replay's grid steps
@@ -98,7 +98,7 @@ def _serve(
                 done: list[SmoothedEstimate] = []
                 for slot, k, tob_nm, mode, surface_t_ns, bit_var in msg[1]:
                     v = views[slot]
-                    rec = StepRecord(
+                    rec = GridStep(
                         k,
                         v["x_prior"].copy(),
                         v["p_prior"].copy(),
@@ -176,7 +176,7 @@ class SmootherProcess:
             self.lost += self._handed - self._returned
         self._start(n)
 
-    def push(self, records: Iterable[StepRecord]) -> list[SmoothedEstimate]:
+    def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]:
         for r in records:
             if len(r.x_post) != self._n or self._dead:
                 self.start(len(r.x_post))

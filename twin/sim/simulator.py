@@ -183,9 +183,9 @@ class _Bit:
         return tk
 
 
-class StepState(NamedTuple):
-    """Everything that evolves in a run, explicit: linear state and bit/effect memory
-    (a named tuple, as ``BitContext``: several are built a step)."""
+class StringState(NamedTuple):
+    """Everything of the string that evolves in a run, explicit: linear state and
+    bit/effect memory (a named tuple, as ``BitContext``: several are built a step)."""
 
     x: np.ndarray  # linear state (dynamic node speeds, element twists, PI integral)
     omega_bit_rad_s: float
@@ -207,7 +207,9 @@ class BitLaw(NamedTuple):
     slip: tuple[float, float, float, float] | None
 
 
-class StepOutput(NamedTuple):
+class BitLoad(NamedTuple):
+    """What the bit bore over one step."""
+
     tob_nm: float  # bit torque held over the step
     wob_n: float  # WOB the bit saw (after effects)
 
@@ -216,7 +218,7 @@ class Stepper:
     """One model on one rig at a fixed step: ``step(state, inputs) -> (state, output)``.
 
     The object is built once (it discretizes the string) and never changes; all that
-    evolves is in the ``StepState`` it is handed, so callers such as a filter can propagate
+    evolves is in the ``StringState`` it is handed, so callers such as a filter can propagate
     many states through the same stepper.
     """
 
@@ -249,13 +251,13 @@ class Stepper:
             total += e.node_torques_nm(t_s, omega_nodes, z_eff[i])
         return total
 
-    def rest_state(self) -> StepState:
+    def rest_state(self) -> StringState:
         z_eff = tuple(e.initial_state() for e in self.effects)
-        return StepState(
+        return StringState(
             np.zeros(self.lin.n_states), 0.0, 0.0, 0.0, True, self.model.law.initial_state(), z_eff
         )
 
-    def steady_state(self, top: float, wob_n: float) -> tuple[StepState, float]:
+    def steady_state(self, top: float, wob_n: float) -> tuple[StringState, float]:
         """Steady rotation at speed ``top`` and its torque on bit: the pre-twist carries the
         torques below each element (for a torque-driven top, steady rest)."""
         rest = self.rest_state()
@@ -283,9 +285,9 @@ class Stepper:
         if self.lin.top_mode == PI:
             ki = float(self.lin.motor_torque_x[self.lin.pi_index])
             x[self.lin.pi_index] = (carried[0] + resist[0]) / ki
-        return StepState(x, omega, 0.0, 0.0, omega == 0.0, rest.z_law, rest.z_eff), tob
+        return StringState(x, omega, 0.0, 0.0, omega == 0.0, rest.z_law, rest.z_eff), tob
 
-    def free_prediction(self, s: StepState, t_s: float, u0: float, u1: float) -> np.ndarray:
+    def free_prediction(self, s: StringState, t_s: float, u0: float, u1: float) -> np.ndarray:
         """The linear state at the end of a step from ``t_s`` with no bit torque (top
         input ramping from u0 to u1, distributed torques held)."""
         disc = self.disc
@@ -296,7 +298,7 @@ class Stepper:
             x += disc.g_nodes @ self.node_torques(t_s, s.x, u0, s.z_eff)
         return x
 
-    def bit_law(self, s: StepState, t_s: float, wob_n: float) -> BitLaw:
+    def bit_law(self, s: StringState, t_s: float, wob_n: float) -> BitLaw:
         """The law and effects at the start of a step from ``s`` (``BitLaw``)."""
         bit = self.bit
         omega = s.omega_bit_rad_s
@@ -318,7 +320,7 @@ class Stepper:
         return BitLaw(ctx, t_static, slip)
 
     def _linearized(
-        self, ctx: BitContext, sgn: float, w0: float, s: StepState
+        self, ctx: BitContext, sgn: float, w0: float, s: StringState
     ) -> tuple[float, float, float, float]:
         """Kinetic torque about ``w0`` in the direction ``sgn``: (sgn, w0, T0, slope)."""
         t0 = self.bit.kinetic(ctx, w0, s.z_law, s.z_eff)
@@ -327,7 +329,7 @@ class Stepper:
         return sgn, w0, t0, max(-0.5 / self._b, (t1 - t0) * sgn / h)
 
     def bit_torque(
-        self, s: StepState, w_free: float, t_s: float, wob_n: float, law: BitLaw | None = None
+        self, s: StringState, w_free: float, t_s: float, wob_n: float, law: BitLaw | None = None
     ) -> tuple[float, float, BitContext]:
         """Bit torque held over the step, bit speed at its end and the bit's context, given
         the free prediction ``w_free`` of the bit speed (module doc: hold, implicit slip).
@@ -357,14 +359,14 @@ class Stepper:
         return torque, w_new, ctx
 
     def step(
-        self, s: StepState, t_s: float, u0: float, u1: float, wob_n: float
-    ) -> tuple[StepState, StepOutput]:
+        self, s: StringState, t_s: float, u0: float, u1: float, wob_n: float
+    ) -> tuple[StringState, BitLoad]:
         """Advance one step from ``t_s``: top input ramps from u0 to u1, WOB held."""
         return self.finish_step(s, self.free_prediction(s, t_s, u0, u1), t_s, wob_n)
 
     def finish_step(
-        self, s: StepState, x: np.ndarray, t_s: float, wob_n: float, law: BitLaw | None = None
-    ) -> tuple[StepState, StepOutput]:
+        self, s: StringState, x: np.ndarray, t_s: float, wob_n: float, law: BitLaw | None = None
+    ) -> tuple[StringState, BitLoad]:
         """The step from ``t_s`` given its free prediction ``x`` (``free_prediction``; taken
         over and completed in place): bit torque, bit state and memory at its end."""
         dt = self.dt_s
@@ -385,8 +387,8 @@ class Stepper:
                 for i, e in self.hooks.stateful:
                     eff[i] = e.advance(ctx_end, w_new, eff[i], dt)
                 z_eff = tuple(eff)
-        state = StepState(x, w_new, alpha, phi, w_new == 0.0, z_law, z_eff)
-        return state, StepOutput(torque, ctx.wob_n)
+        state = StringState(x, w_new, alpha, phi, w_new == 0.0, z_law, z_eff)
+        return state, BitLoad(torque, ctx.wob_n)
 
 
 def simulate(
