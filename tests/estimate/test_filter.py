@@ -48,7 +48,7 @@ def _consistent(block: dict) -> bool:
     return 0.85 <= block["coverage_2sigma"] <= 0.99
 
 
-# The targets on 120 s logs in full stick-slip at 50 Hz surface, with the model
+# The acceptance targets on 120 s logs in full stick-slip at 50 Hz surface, with the model
 # that generated the log (puc-lab: its surface stream has no WOB, the rig's 30 N is set).
 @pytest.mark.parametrize("seed", _seeds(1))
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ the only nonlinearity is the bit torque, a function of three scalars (see
 of the Stepper (one extra linear step), while an unscented filter would need 2n+1 = 57
 steps per step on the field rig (too slow for 20x real time) and its sigma points would
 straddle the stick/slip switch anyway. A plain
-``KalmanFilter`` would lose the stick phases the issue asks to predict through.
+``KalmanFilter`` would lose the stick phases the twin has to predict through.
 """
 
 from __future__ import annotations
