@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from replay import codec
+from replay.channels import UnknownSignalError
 from replay.mcaplog import read_log
 from twin.data import model_path, rig_path
 from twin.estimate.estimator import Estimator
@@ -232,3 +233,21 @@ def test_model_reload_keeps_the_state(field: Path) -> None:
     assert est.reload(stribeck)
     assert np.array_equal(est.state.xa, before)
     assert est.model.effect_names() == ["stribeck"]
+
+
+def test_noise_is_keyed_by_wire_field_and_an_unknown_key_is_refused(field: Path) -> None:
+    msgs = _messages(field)[:600]
+
+    def bit_rpm(**cfg: object) -> list[float]:
+        est = _estimator(field, **cfg)
+        return [e.bit_rpm for m in msgs for e in est.push(m).estimates]
+
+    # a very noisy torque sensor is all but ignored: the estimate changes
+    noisy = bit_rpm(noise={"surface.torque_nm": 5e4})
+    assert noisy != bit_rpm()
+    # the model channel's name means the same sensor
+    assert noisy == bit_rpm(noise={"surface_torque": 5e4})
+    with pytest.raises(UnknownSignalError, match=r"'surface\.rmp'.*surface\.rpm"):
+        FilterConfig(noise={"surface.rmp": 1.0})
+    with pytest.raises(UnknownSignalError, match=r"'surface\.wob_n'"):
+        FilterConfig(noise={"surface.wob_n": 1.0})  # not a channel the filter measures

@@ -33,6 +33,7 @@ import numpy as np
 from filterpy.kalman import predict
 from scipy.linalg.lapack import dposv
 
+from replay.channels import SETPOINT, from_clock, modelled, signal, top_speed_reference_rpm
 from replay.codec import Message
 from replay.units import RAD_S_PER_RPM
 from twin.estimate import EstimationError
@@ -48,15 +49,13 @@ DOWNHOLE = "downhole"
 FUSED = "fused"
 SURFACE_ONLY = "surface-only"
 
-# Fields of each stream and the model channel each one measures (SI conversion factor).
+# Fields of each stream and the model channel each one measures (SI conversion factor),
+# from the channel table.
 MEASURED: dict[str, tuple[tuple[str, str, float], ...]] = {
-    SURFACE: (
-        ("rpm", "top_speed", RAD_S_PER_RPM),
-        ("torque_nm", "surface_torque", 1.0),
-        ("motor_torque_nm", "motor_torque", 1.0),
-    ),
-    DOWNHOLE: (("rpm", "bit_speed", RAD_S_PER_RPM), ("torque_nm", "downhole_torque", 1.0)),
+    stream: tuple((s.field, s.channel or "", s.si_factor) for s in modelled(stream))
+    for stream in (SURFACE, DOWNHOLE)
 }
+MEASURED_SIGNALS = (*modelled(SURFACE), *modelled(DOWNHOLE))
 # A stick-slip cycle lasts about four torsional travel times; resolving its stick and slip
 # phases from surface data needs about ten samples per cycle.
 RESOLVE_FRACTION_OF_TRAVEL = 0.4
@@ -91,7 +90,8 @@ class FilterConfig:
     # The coarse bottom element lumps far more inertia at the bit than the sub has below
     # it, so the model's downhole torque differs from the sub's by about J alpha.
     model_error_downhole_torque: float = 0.3
-    noise: Mapping[str, float] = field(default_factory=dict)  # "topic.field" -> std (SI)
+    # sensor noise std (SI) by "topic.field" (or another name of the channel table)
+    noise: Mapping[str, float] = field(default_factory=dict)
     nis_window: int = 100
     nis_reinit_factor: float = 8.0  # re-initialize when the windowed mean NIS > this x dof
 
@@ -103,6 +103,8 @@ class FilterConfig:
                 )
         if self.reorder_window_s < 0:
             raise EstimationError(f"reorder window must be >= 0 s, got {self.reorder_window_s!r}")
+        for key in self.noise:
+            signal(key, MEASURED_SIGNALS, "measured signal in the filter's noise")
 
 
 class Sample(NamedTuple):
@@ -254,10 +256,11 @@ class Filter:
         # per (stream, channel): sensor variance and the modelling-error fraction with
         # whether it refers to the reference speed (else the reference torque)
         c = config
+        sensor_std = {signal(k).channel: float(v) for k, v in c.noise.items()}
         self._noise: dict[tuple[str, str], tuple[float, float, bool]] = {}
         for stream, measured in MEASURED.items():
             for _, channel, _ in measured:
-                sensor = float(c.noise.get(f"{stream}.{channel}", 0.0))
+                sensor = sensor_std.get(channel, 0.0)
                 if channel.endswith("speed"):
                     model = (c.model_error_speed, True)
                 elif channel == "downhole_torque":
@@ -283,7 +286,7 @@ class Filter:
         t = (msg.t_ns - t0_ns) / 1e9
         if stream == DOWNHOLE:
             c = self.config
-            t = (t - c.downhole_clock_offset_s) / (1.0 + c.downhole_clock_drift_ppm * 1e-6)
+            t = from_clock(t, c.downhole_clock_offset_s, c.downhole_clock_drift_ppm)
         values = {}
         for fname, channel, factor in MEASURED[stream]:
             v = msg.get(fname)
@@ -292,9 +295,7 @@ class Filter:
         u = None
         if stream == SURFACE:
             name = self.process.input_name()
-            raw = msg.get(name)
-            if raw is None and name == "setpoint_rpm":
-                raw = msg.get("rpm")
+            raw = top_speed_reference_rpm(msg.fields) if name == SETPOINT.field else msg.get(name)
             if raw is not None:
                 u = float(raw) * (RAD_S_PER_RPM if name.endswith("rpm") else 1.0)
             if self.process.top_mode == KINEMATIC:

@@ -19,11 +19,12 @@ import numpy as np
 import yaml
 
 from replay import codec
+from replay.channels import modelled, top_speed_reference_rpm
 from replay.mcaplog import Log, LogWriter, read_log
 from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
 from twin.estimate import EstimationError
 from twin.estimate.estimator import Estimator
-from twin.estimate.filter import MEASURED, BitEstimate, FilterConfig
+from twin.estimate.filter import BitEstimate, FilterConfig
 from twin.estimate.health import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.smoother import SmoothedEstimate
 from twin.physics.model import Model
@@ -46,20 +47,20 @@ def sensor_settings(settings_yaml: str) -> dict[str, Any]:
     except yaml.YAMLError as err:
         raise EstimationError(f"scenario record: bad YAML: {err}") from err
     noise: dict[str, float] = {}
-    for stream, fields in MEASURED.items():
+    for stream in (SURFACE.name, DOWNHOLE.name):
         spec = doc.get(stream) or {}
         rate = float(spec.get("rate_hz") or 0.0)
         channels = spec.get("channels") or {}
-        for fname, channel, factor in fields:
-            ch = channels.get(fname)
+        for sig in modelled(stream):
+            ch = channels.get(sig.field)
             if not ch:
                 continue
-            std = float(ch.get("noise_std") or 0.0) * factor
+            std = sig.to_si(float(ch.get("noise_std") or 0.0))
             ticks = ch.get("encoder_ticks_per_rev")
             if ticks and rate > 0:
                 # speed from counts differenced over one period: two uniform roundings
                 std = math.hypot(std, 2 * math.pi / float(ticks) * rate / math.sqrt(6.0))
-            noise[f"{stream}.{channel}"] = std
+            noise[sig.wire] = std
     down = doc.get(DOWNHOLE.name) or {}
     return {
         "noise": noise,
@@ -182,7 +183,7 @@ def _truth(log: Log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _srpm(log: Log) -> float:
     rows = [json.loads(m.data) for m in log.of_topic(SURFACE.name)]
-    vals = [r.get("setpoint_rpm") if r.get("setpoint_rpm") is not None else r["rpm"] for r in rows]
+    vals = [top_speed_reference_rpm(r) for r in rows]
     n = len(vals)
     tail = np.array(vals[n // 10 :], dtype=float)  # past the start-up ramp
     return float(np.mean(np.abs(tail))) if tail.size else math.nan

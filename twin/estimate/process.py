@@ -40,6 +40,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from replay.channels import MOTOR_TORQUE, SETPOINT, TOP_SPEED
 from twin.estimate import EstimationError
 from twin.physics.base import BitContext, EffectBase, State
 from twin.physics.model import Model
@@ -169,8 +170,8 @@ class ProcessModel:
         ``setpoint`` top (kinematic or PI) is driven by the set point, which the model
         follows exactly, not by the noisy measured speed."""
         if self.top_mode == TORQUE:
-            return "motor_torque_nm"
-        return "setpoint_rpm" if self.model.top_boundary == "setpoint" else "rpm"
+            return MOTOR_TORQUE.field
+        return SETPOINT.field if self.model.top_boundary == "setpoint" else TOP_SPEED.field
 
     def step_state(self, xa: np.ndarray, aux: StepState) -> StepState:
         """The Stepper's state for the augmented mean ``xa`` with the memory of ``aux``."""
