@@ -25,6 +25,7 @@ from typing import Any
 import zenoh
 
 from replay import TransportError, codec
+from replay.channels import top_speed_reference_rpm
 from replay.player import REPLAY_SERVICE
 from replay.topics import (
     ALERT,
@@ -202,8 +203,7 @@ class Observer:
         if topic == DOWNHOLE.name and f.get("rpm") is not None:
             rig.measured_bit_rpm = float(f["rpm"])
         elif topic == SURFACE.name:
-            sp = f.get("setpoint_rpm")
-            rig.srpm = float(sp if sp is not None else f["rpm"])
+            rig.srpm = float(top_speed_reference_rpm(f))
         elif topic == BIT_STATE.name:
             rig.bit_state = f
             t_s = f["t_ns"] / 1e9

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from replay.channels import BIT_SPEED, DOWNHOLE_TORQUE, DOWNHOLE_WOB
 from replay.codec import Message
 from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError, evolve, formation, stickslip
@@ -97,14 +98,14 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
         if "spike" in f.get("flags", ()):
             return st, []
         last_dh = t_s
-        if f.get("wob_n") is not None:
-            op = op.downhole_wob(t_s, f["wob_n"], s.operating)
+        if f.get(DOWNHOLE_WOB.field) is not None:
+            op = op.downhole_wob(t_s, f[DOWNHOLE_WOB.field], s.operating)
         if s.bit_source != "bit_state":
-            speed = f["rpm"] * RAD_S_PER_RPM
-        if f.get("torque_nm") is not None and (
+            speed = BIT_SPEED.to_si(f[BIT_SPEED.field])
+        if f.get(DOWNHOLE_TORQUE.field) is not None and (
             s.bit_source == "downhole" or (s.bit_source == "auto" and not _fresh(last_bs, t_s, s))
         ):
-            tob = f["torque_nm"]
+            tob = f[DOWNHOLE_TORQUE.field]
     elif msg.topic == "bit_state":
         last_bs = t_s
         if s.bit_source == "bit_state" or (s.bit_source == "auto" and not _fresh(last_dh, t_s, s)):
@@ -117,7 +118,8 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
         return st, []
     omega = speed if speed is not None else st.last_omega_rad_s
     fm, ss = st.fm, st.ss
-    wob = f.get("wob_n") if msg.topic == "downhole" and f.get("wob_n") is not None else op.wob_n
+    wob = f.get(DOWNHOLE_WOB.field) if msg.topic == "downhole" else None
+    wob = wob if wob is not None else op.wob_n
     if tob is not None and wob is not None and omega is not None:
         fm = formation.push(fm, t_s, tob, wob, omega)
     if speed is not None:

@@ -13,6 +13,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from replay.channels import (
+    BIT_DEPTH,
+    ROP,
+    SETPOINT,
+    SURFACE_WOB,
+    TOP_SPEED,
+    top_speed_reference,
+)
 from replay.units import RAD_S_PER_RPM
 from twin.alerts import evolve
 
@@ -57,7 +65,7 @@ class Operating:
 
     @property
     def srpm_rad_s(self) -> float | None:
-        return self.setpoint_rad_s if self.setpoint_rad_s is not None else self.top_rad_s.value
+        return top_speed_reference(self.setpoint_rad_s, self.top_rad_s.value)
 
     @property
     def wob_n(self) -> float | None:
@@ -67,15 +75,17 @@ class Operating:
 
     def surface(self, t_s: float, fields: Mapping[str, Any], s: OperatingSettings) -> Operating:
         new: dict[str, Any] = {
-            "top_rad_s": self.top_rad_s.update(t_s, fields["rpm"] * RAD_S_PER_RPM, s.tau_s)
+            "top_rad_s": self.top_rad_s.update(
+                t_s, TOP_SPEED.to_si(fields[TOP_SPEED.field]), s.tau_s
+            )
         }
-        if (setpoint := fields.get("setpoint_rpm")) is not None:
-            new["setpoint_rad_s"] = setpoint * RAD_S_PER_RPM
-        if (wob := fields.get("wob_n")) is not None:
+        if (setpoint := fields.get(SETPOINT.field)) is not None:
+            new["setpoint_rad_s"] = SETPOINT.to_si(setpoint)
+        if (wob := fields.get(SURFACE_WOB.field)) is not None:
             new["wob_surface_n"] = self.wob_surface_n.update(t_s, wob, s.tau_s)
-        if (rop := fields.get("rop_m_h")) is not None:
+        if (rop := fields.get(ROP.field)) is not None:
             new["rop_m_s"] = self.rop_m_s.update(t_s, rop / M_H_PER_M_S, s.tau_s)
-        if (depth := fields.get("bit_depth_m")) is not None:
+        if (depth := fields.get(BIT_DEPTH.field)) is not None:
             new["depth_m"] = float(depth)
         return evolve(self, **new).checked(t_s, s)
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from replay.channels import top_speed_reference_rpm
 from replay.mcaplog import Log
 from replay.topics import SURFACE, TRUTH
 from replay.units import RAD_S_PER_RPM
@@ -47,7 +48,7 @@ def truth_index(log: Log, t0_ns: int) -> Truth:
     t = (np.array([r["t_ns"] for r in rows]) - t0_ns) * 1e-9
     rpm = np.array([r["bit_rpm"] for r in rows])
     ts = (np.array([r["t_ns"] for r in surf]) - t0_ns) * 1e-9
-    sp = np.array([r.get("setpoint_rpm") or r["rpm"] for r in surf])
+    sp = np.array([top_speed_reference_rpm(r) for r in surf], dtype=float)
     srpm = np.interp(t, ts, sp)
     f = dominant_frequency_hz(t, rpm * RAD_S_PER_RPM, (0.03, 10.0), 0.0)
     if f is None:

@@ -19,15 +19,29 @@ from typing import Any
 import numpy as np
 import yaml
 
+from replay.channels import (
+    BIT_SPEED,
+    DOWNHOLE_TORQUE,
+    DOWNHOLE_WOB,
+    MOTOR_TORQUE,
+    SETPOINT,
+    SURFACE_TORQUE,
+    SURFACE_WOB,
+    TOP_SPEED,
+    Signal,
+    from_clock,
+    of_topic,
+)
 from replay.mcaplog import read_log
 from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
-from replay.units import RAD_S_PER_RPM
 from twin.diagnose import DiagnosisError
 from twin.errors import EXPECTED_ERRORS
 from twin.rig import LumpedChain, parse_rig
 
 # Downhole channels pass through the model's sensor effects before they are compared.
-DOWNHOLE_CHANNELS = ("omega_bit_rad_s", "downhole_torque_nm", "tob_nm", "wob_n")
+DOWNHOLE_CHANNELS = tuple(src for s in of_topic(DOWNHOLE.name) for src in s.sources)
+# The measured signals compared with the model (keyed by their simulator output).
+COMPARED = (TOP_SPEED, SURFACE_TORQUE, MOTOR_TORQUE, BIT_SPEED, DOWNHOLE_TORQUE, DOWNHOLE_WOB)
 # As a model input only the slow part of a WOB channel is used, a centred moving average:
 # over 1 s for a surface WOB (sensor noise only), over 5 s for a WOB measured at the bit,
 # which also carries the bit's own modulation (lobes, axial coupling) at a few tenths of Hz
@@ -87,15 +101,15 @@ def _clock(settings: dict[str, Any], stream: str) -> tuple[float, float]:
 
 
 def _columns(
-    messages: list[Any], fields: tuple[str, ...], t0_ns: int, clock: tuple[float, float]
-) -> dict[str, Series]:
-    """Per field: the samples where it is a number, on the common clock (s)."""
-    offset_s, drift_ppm = clock
+    messages: list[Any], signals: tuple[Signal, ...], t0_ns: int, clock: tuple[float, float]
+) -> dict[Signal, Series]:
+    """Per signal: the samples where it is a number, on the common clock (s), wire units."""
     rows = [json.loads(m.data) for m in messages]
     stamps = np.array([m.log_time_ns - t0_ns for m in messages], dtype=np.int64)
-    t = (stamps * 1e-9 - offset_s) / (1.0 + drift_ppm * 1e-6)
-    out: dict[str, Series] = {}
-    for f in fields:
+    t = from_clock(stamps * 1e-9, *clock)
+    out: dict[Signal, Series] = {}
+    for s in signals:
+        f = s.field
         vals = np.array(
             [
                 float(r[f])
@@ -106,7 +120,7 @@ def _columns(
         )
         ok = np.isfinite(vals)
         if ok.sum() >= 2:
-            out[f] = Series(t[ok], vals[ok])
+            out[s] = Series(t[ok], vals[ok])
     return out
 
 
@@ -167,53 +181,40 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
         raise DiagnosisError(f"{path}: no surface or downhole messages")
     first = min(m.log_time_ns for m in (*surface_msgs, *downhole_msgs))
     t0_ns = int(settings.get("t0_ns", first))
-    sur = _columns(
-        surface_msgs,
-        ("rpm", "setpoint_rpm", "torque_nm", "motor_torque_nm", "wob_n"),
-        t0_ns,
-        _clock(settings, "surface"),
-    )
-    dh = _columns(downhole_msgs, ("rpm", "torque_nm", "wob_n"), t0_ns, _clock(settings, "downhole"))
+    cols = {
+        **_columns(surface_msgs, of_topic(SURFACE.name), t0_ns, _clock(settings, SURFACE.name)),
+        **_columns(downhole_msgs, of_topic(DOWNHOLE.name), t0_ns, _clock(settings, DOWNHOLE.name)),
+    }
     if torque_source is None:
-        dh_spec = (settings.get("downhole") or {}).get("channels", {})
-        torque_source = (dh_spec.get("torque_nm") or {}).get("source")
-        if torque_source not in ("tob_nm", "downhole_torque_nm"):
+        dh_spec = (settings.get(DOWNHOLE.name) or {}).get("channels", {})
+        torque_source = (dh_spec.get(DOWNHOLE_TORQUE.field) or {}).get("source")
+        if torque_source not in DOWNHOLE_TORQUE.sources:
             lumped = rig is not None and "lumped" in rig.description
-            torque_source = "tob_nm" if lumped or rig is None else "downhole_torque_nm"
-    rpm = RAD_S_PER_RPM
+            torque_source = "tob_nm" if lumped or rig is None else DOWNHOLE_TORQUE.sim_output
+    si = {s: Series(c.t_s, s.to_si(c.y)) for s, c in cols.items()}
     channels: dict[str, Series] = {}
-    if "rpm" in sur:
-        channels["omega_top_rad_s"] = Series(sur["rpm"].t_s, sur["rpm"].y * rpm)
-    if "torque_nm" in sur:
-        channels["surface_torque_nm"] = sur["torque_nm"]
-    if "motor_torque_nm" in sur:
-        channels["motor_torque_nm"] = sur["motor_torque_nm"]
-    if "rpm" in dh:
-        channels["omega_bit_rad_s"] = Series(dh["rpm"].t_s, dh["rpm"].y * rpm)
-    if "torque_nm" in dh:
-        channels[torque_source] = dh["torque_nm"]
-    if "wob_n" in dh:
-        channels["wob_n"] = dh["wob_n"]
+    for s in COMPARED:
+        if s in si:
+            channels[torque_source if s is DOWNHOLE_TORQUE else s.sim_output] = si[s]
     if not channels:
         raise DiagnosisError(f"{path}: no measured channel (rpm, torque_nm, wob_n) in the log")
-    if "wob_n" in sur:
-        raw, span = sur["wob_n"], WOB_SMOOTH_SURFACE_S
-    elif "wob_n" in dh:
-        raw, span = dh["wob_n"], WOB_SMOOTH_DOWNHOLE_S
+    if SURFACE_WOB in si:
+        raw, span = si[SURFACE_WOB], WOB_SMOOTH_SURFACE_S
+    elif DOWNHOLE_WOB in si:
+        raw, span = si[DOWNHOLE_WOB], WOB_SMOOTH_DOWNHOLE_S
     else:
         raise DiagnosisError(f"{path}: no WOB in the surface or downhole messages")
     wob_input = smooth(raw, span)
-    sp = sur.get("setpoint_rpm")
     return Measured(
         source=str(path),
         channels=channels,
-        top_speed=channels.get("omega_top_rad_s"),
-        setpoint=Series(sp.t_s, sp.y * rpm) if sp is not None else None,
-        motor_torque=sur.get("motor_torque_nm"),
+        top_speed=channels.get(TOP_SPEED.sim_output),
+        setpoint=si.get(SETPOINT),
+        motor_torque=si.get(MOTOR_TORQUE),
         wob_input=wob_input,
         wob_input_noise_n=noise_std(raw.y),
         wob_smooth_s=span,
-        phi_bit=_phi(channels["omega_bit_rad_s"]) if "omega_bit_rad_s" in channels else None,
+        phi_bit=_phi(si[BIT_SPEED]) if BIT_SPEED in si else None,
         rig=rig,
         truth_model_yaml=truth_yaml,
     )
