@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from replay.channels import BIT_SPEED, DOWNHOLE_TORQUE, SURFACE_WOB
 from replay.codec import Decoder, Message
 from replay.mcaplog import Log, read_log
 from twin.cli import main
@@ -56,9 +57,20 @@ def test_encoder_speed_is_quantized_to_one_count_per_period() -> None:
     assert set(np.round(speed / quantum).astype(int)) <= {15, 16}
 
 
+def test_a_sensor_sees_only_what_its_signal_may() -> None:
+    assert Channel(DOWNHOLE_TORQUE, sees="tob_nm").source == "tob_nm"
+    assert Channel(BIT_SPEED, encoder_ticks=1000).source == "phi_bit_rad"
+    with pytest.raises(GeneratorError, match=r"downhole\.torque_nm cannot see 'wob_n'"):
+        Channel(DOWNHOLE_TORQUE, sees="wob_n")
+    with pytest.raises(GeneratorError, match="not a speed"):
+        Channel(SURFACE_WOB, encoder_ticks=1000)
+    with pytest.raises(GeneratorError, match=r"downhole\.rpm is another stream's"):
+        StreamSpec("surface", 10.0, (Channel(BIT_SPEED),))
+
+
 def test_irregular_daq_jitter_dropouts_and_clock() -> None:
     rng = np.random.default_rng(1)
-    spec = StreamSpec("downhole", 40.0, (Channel("rpm", "omega_bit_rad_s"),), interval_spread=0.06)
+    spec = StreamSpec("downhole", 40.0, (Channel(BIT_SPEED),), interval_spread=0.06)
     t = sample_times(spec, 100.0, rng)
     dt = np.diff(t)
     assert np.all(dt >= 0.94 / 40 - 1e-12) and np.all(dt <= 1.06 / 40 + 1e-12)

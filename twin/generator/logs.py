@@ -23,6 +23,18 @@ from typing import Any
 import numpy as np
 import yaml
 
+from replay.channels import (
+    BIT_DEPTH,
+    BIT_SPEED,
+    DOWNHOLE_TORQUE,
+    DOWNHOLE_WOB,
+    MOTOR_TORQUE,
+    ROP,
+    SURFACE_TORQUE,
+    SURFACE_WOB,
+    TOP_SPEED,
+    of_topic,
+)
 from replay.mcaplog import LIBRARY, LogWriter
 from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE, TRUTH
 from replay.units import RAD_S_PER_RPM
@@ -43,7 +55,10 @@ from twin.rig import LumpedChain, load_rig, rig_metadata
 from twin.sim.simulator import Drive, SimResult, simulate
 
 DEFAULT_T0_NS = 1_704_067_200_000_000_000  # 2024-01-01T00:00:00Z
-DOWNHOLE_SOURCES = ("omega_bit_rad_s", "phi_bit_rad", "tob_nm", "downhole_torque_nm", "wob_n")
+# what a downhole sensor may see: the model's sensor effects act on these
+DOWNHOLE_SOURCES = tuple(
+    src for s in of_topic(DOWNHOLE.name) for src in (*s.sources, *filter(None, [s.angle]))
+)
 
 
 @dataclass(frozen=True)
@@ -164,8 +179,8 @@ def _stream_messages(
         fields: dict[str, Any] = {"t_ns": stamp}
         for f, col in cols.items():
             fields[f] = col[i]
-        for f in spec.nulls:
-            fields[f] = None
+        for s in spec.nulls:
+            fields[s.field] = None
         out.append((stamp, spec.topic, fields))
     return out
 
@@ -232,7 +247,7 @@ def _settings_yaml(sc: Scenario, settings: GenerateSettings, duration_s: float) 
         return {
             "rate_hz": s.rate_hz,
             "channels": {c.field: _channel(c) for c in s.channels},
-            "not_measured": list(s.nulls),
+            "not_measured": [n.field for n in s.nulls],
             "jitter_s": s.jitter_s,
             "interval_spread": s.interval_spread,
             "dropout_per_s": s.dropout_per_s,
@@ -311,20 +326,20 @@ def write_simulation(
         SURFACE.name,
         rate,
         (
-            Channel("rpm", "omega_top_rad_s"),
-            Channel("torque_nm", "surface_torque_nm"),
-            Channel("motor_torque_nm", "motor_torque_nm"),
-            Channel("wob_n", "wob_n"),
+            Channel(TOP_SPEED),
+            Channel(SURFACE_TORQUE),
+            Channel(MOTOR_TORQUE),
+            Channel(SURFACE_WOB),  # the applied WOB: the simulated one below
         ),
-        nulls=("bit_depth_m", "rop_m_h"),
+        nulls=(BIT_DEPTH, ROP),
     )
     downhole = StreamSpec(
         DOWNHOLE.name,
         rate,
         (
-            Channel("rpm", "omega_bit_rad_s"),
-            Channel("torque_nm", "downhole_torque_nm"),
-            Channel("wob_n", "wob_n"),
+            Channel(BIT_SPEED),
+            Channel(DOWNHOLE_TORQUE),
+            Channel(DOWNHOLE_WOB),
         ),
     )
     duration = float(res.t_s[-1])

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from replay.channels import Signal, to_clock
 from replay.quantities import convert, unit_of
 from twin.errors import GeneratorError
 
@@ -24,18 +25,35 @@ SIGNIFICANT_DIGITS = 7  # reporting resolution of every measured value
 
 @dataclass(frozen=True)
 class Channel:
-    """One measured field: its true source channel, noise and (for speeds) encoder."""
+    """One sensor: the signal it measures (``replay.channels``), its noise and (for speeds)
+    encoder; it sees the signal's own true channel unless ``sees`` names another of the
+    signal's sources (a torque sub at the bit sees the TOB)."""
 
-    field: str  # message field, e.g. "rpm"
-    source: str  # true channel: a quantity, or an angle ``phi_*_rad`` for an encoder
-    noise_std: float = 0.0  # in the unit of ``field``
+    signal: Signal
+    noise_std: float = 0.0  # in the unit of the message field
     encoder_ticks: int | None = None  # counts per revolution: speed from counts
+    sees: str | None = None
 
     def __post_init__(self) -> None:
-        if self.encoder_ticks is not None and not self.source.endswith("_rad"):
+        s = self.signal
+        if self.encoder_ticks is not None and s.angle is None:
+            raise GeneratorError(f"encoder channel {s.wire}: {s.sim_output} is not a speed")
+        if self.sees is not None and self.sees not in s.sources:
             raise GeneratorError(
-                f"encoder channel {self.field} needs an angle source, got {self.source}"
+                f"channel {s.wire} cannot see {self.sees!r} (its sources: {', '.join(s.sources)})"
             )
+
+    @property
+    def field(self) -> str:
+        """Message field, e.g. ``rpm``."""
+        return self.signal.field
+
+    @property
+    def source(self) -> str:
+        """True channel: a quantity, or the angle an encoder counts."""
+        if self.encoder_ticks is not None:
+            return self.signal.angle or ""
+        return self.sees or self.signal.sim_output
 
 
 @dataclass(frozen=True)
@@ -45,7 +63,7 @@ class StreamSpec:
     topic: str
     rate_hz: float
     channels: tuple[Channel, ...]
-    nulls: tuple[str, ...] = ()  # required fields the source does not measure
+    nulls: tuple[Signal, ...] = ()  # required fields the source does not measure
     jitter_s: float = 0.0  # std of the sample instant around its nominal time
     interval_spread: float = 0.0  # irregular DAQ: periods uniform in (1 +- spread) / rate
     dropout_per_s: float = 0.0  # rate of telemetry outages
@@ -58,6 +76,9 @@ class StreamSpec:
             raise GeneratorError(f"{self.topic}: sample rate must be > 0 Hz, got {self.rate_hz!r}")
         if not 0 <= self.interval_spread < 0.5:
             raise GeneratorError(f"{self.topic}: interval spread must be in [0, 0.5)")
+        for s in (*(c.signal for c in self.channels), *self.nulls):
+            if s.topic != self.topic:
+                raise GeneratorError(f"{self.topic} stream: {s.wire} is another stream's")
 
     @property
     def period_s(self) -> float:
@@ -143,7 +164,7 @@ def measure(
 
 def stamps_ns(spec: StreamSpec, t: np.ndarray, t0_ns: int) -> np.ndarray:
     """Time stamps of the samples on the stream's own clock (integer ns)."""
-    local = t * (1.0 + spec.clock_drift_ppm * 1e-6) + spec.clock_offset_s
+    local = to_clock(t, spec.clock_offset_s, spec.clock_drift_ppm)
     return t0_ns + np.round(local * 1e9).astype(np.int64)
 
 
