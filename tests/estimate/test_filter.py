@@ -17,8 +17,8 @@ from replay import codec
 from replay.channels import UnknownSignalError
 from replay.mcaplog import read_log
 from twin.data import model_path, rig_path
-from twin.estimate.estimator import Estimator
-from twin.estimate.filter import FilterConfig
+from twin.estimate.estimator import Estimator, build_filter
+from twin.estimate.filter import MEASURED_SIGNALS, FilterConfig
 from twin.estimate.offline import config_for_log, run_log, score
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import build_effect, load_model
@@ -251,3 +251,10 @@ def test_noise_is_keyed_by_wire_field_and_an_unknown_key_is_refused(field: Path)
         FilterConfig(noise={"surface.rmp": 1.0})
     with pytest.raises(UnknownSignalError, match=r"'surface\.wob_n'"):
         FilterConfig(noise={"surface.wob_n": 1.0})  # not a channel the filter measures
+
+
+def test_the_models_channels_are_the_tables() -> None:
+    # the PI top drive of the PUC rig has every channel, the motor torque too
+    rig, model = load_rig(rig_path("puc-lab")), load_model(model_path("puc-lab-model"))
+    proc = build_filter(rig, model, FilterConfig()).process
+    assert set(proc.channels) == {s.channel for s in MEASURED_SIGNALS}
