@@ -79,6 +79,12 @@ class Signal:
         """Every true channel a sensor of this field may see, its own first."""
         return (self.sim_output, *self.other_sources)
 
+    @property
+    def sensed(self) -> tuple[str, ...]:
+        """Every true channel a sensor of this field may read: its sources and the angle an
+        encoder counts."""
+        return (*self.sources, self.angle) if self.angle else self.sources
+
     def names(self) -> tuple[str, ...]:
         return tuple(n for n in (self.wire, self.channel, self.sim_output) if n)
 

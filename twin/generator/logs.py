@@ -23,18 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from replay.channels import (
-    BIT_DEPTH,
-    BIT_SPEED,
-    DOWNHOLE_TORQUE,
-    DOWNHOLE_WOB,
-    MOTOR_TORQUE,
-    ROP,
-    SURFACE_TORQUE,
-    SURFACE_WOB,
-    TOP_SPEED,
-    of_topic,
-)
+from replay import channels as signals
 from replay.mcaplog import LIBRARY, LogWriter
 from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE, TRUTH
 from replay.units import RAD_S_PER_RPM
@@ -56,9 +45,7 @@ from twin.sim.simulator import Drive, SimResult, simulate
 
 DEFAULT_T0_NS = 1_704_067_200_000_000_000  # 2024-01-01T00:00:00Z
 # what a downhole sensor may see: the model's sensor effects act on these
-DOWNHOLE_SOURCES = tuple(
-    src for s in of_topic(DOWNHOLE.name) for src in (*s.sources, *filter(None, [s.angle]))
-)
+DOWNHOLE_SOURCES = tuple(src for s in signals.of_topic(DOWNHOLE.name) for src in s.sensed)
 
 
 @dataclass(frozen=True)
@@ -326,20 +313,20 @@ def write_simulation(
         SURFACE.name,
         rate,
         (
-            Channel(TOP_SPEED),
-            Channel(SURFACE_TORQUE),
-            Channel(MOTOR_TORQUE),
-            Channel(SURFACE_WOB),  # the applied WOB: the simulated one below
+            Channel(signals.TOP_SPEED),
+            Channel(signals.SURFACE_TORQUE),
+            Channel(signals.MOTOR_TORQUE),
+            Channel(signals.SURFACE_WOB),  # the applied WOB: the simulated one below
         ),
-        nulls=(BIT_DEPTH, ROP),
+        nulls=(signals.BIT_DEPTH, signals.ROP),
     )
     downhole = StreamSpec(
         DOWNHOLE.name,
         rate,
         (
-            Channel(BIT_SPEED),
-            Channel(DOWNHOLE_TORQUE),
-            Channel(DOWNHOLE_WOB),
+            Channel(signals.BIT_SPEED),
+            Channel(signals.DOWNHOLE_TORQUE),
+            Channel(signals.DOWNHOLE_WOB),
         ),
     )
     duration = float(res.t_s[-1])
