@@ -3,7 +3,8 @@ MCAP logs, importers, and replay/recording over Zenoh. It knows no physics and i
 nothing from ``twin`` (``tests/test_layers.py`` holds it to that).
 
 The contract (topics, fields, units, key expressions) is in ``replay.topics`` and the JSON
-Schemas of ``schemas/``; the README ("Data plane") documents it.
+Schemas of ``schemas/``, the names of each measured signal (wire field, model channel,
+simulator output) in ``replay.channels``; the README ("Data plane") documents it.
 """
 
 from __future__ import annotations
