@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from replay import codec
+from replay.channels import UnknownSignalError
 from replay.mcaplog import read_log
 from twin.data import model_path, rig_path
-from twin.estimate.config import FilterConfig
-from twin.estimate.estimator import Estimator
+from twin.estimate.config import MEASURED_SIGNALS, FilterConfig
+from twin.estimate.estimator import Estimator, build_filter
 from twin.estimate.offline import config_for_log, run_log, score
 from twin.generator import GenerateSettings, generate
 from twin.physics.model import build_effect, load_model
@@ -232,3 +233,28 @@ def test_model_reload_keeps_the_state(field: Path) -> None:
     assert est.reload(stribeck)
     assert np.array_equal(est.state.ekf.xa, before)
     assert est.model.effect_names() == ["stribeck"]
+
+
+def test_noise_is_keyed_by_wire_field_and_an_unknown_key_is_refused(field: Path) -> None:
+    msgs = _messages(field)[:600]
+
+    def bit_rpm(**cfg: object) -> list[float]:
+        est = _estimator(field, **cfg)
+        return [e.bit_rpm for m in msgs for e in est.push(m).estimates]
+
+    # a very noisy torque sensor is all but ignored: the estimate changes
+    noisy = bit_rpm(noise={"surface.torque_nm": 5e4})
+    assert noisy != bit_rpm()
+    # the model channel's name means the same sensor
+    assert noisy == bit_rpm(noise={"surface_torque": 5e4})
+    with pytest.raises(UnknownSignalError, match=r"'surface\.rmp'.*surface\.rpm"):
+        FilterConfig(noise={"surface.rmp": 1.0})
+    with pytest.raises(UnknownSignalError, match=r"'surface\.wob_n'"):
+        FilterConfig(noise={"surface.wob_n": 1.0})  # not a channel the filter measures
+
+
+def test_the_models_channels_are_the_tables() -> None:
+    # the PI top drive of the PUC rig has every channel, the motor torque too
+    rig, model = load_rig(rig_path("puc-lab")), load_model(model_path("puc-lab-model"))
+    proc = build_filter(rig, model, FilterConfig()).process
+    assert set(proc.channels) == {s.channel for s in MEASURED_SIGNALS}

@@ -5,7 +5,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from replay.channels import modelled, signal
+from replay.topics import DOWNHOLE, SURFACE
 from twin.estimate import EstimationError
+
+# The signals the filter measures (the channel table's modelled ones).
+MEASURED_SIGNALS = (*modelled(SURFACE.name), *modelled(DOWNHOLE.name))
 
 
 @dataclass(frozen=True)
@@ -37,7 +42,8 @@ class FilterConfig:
     # The coarse bottom element lumps far more inertia at the bit than the sub has below
     # it, so the model's downhole torque differs from the sub's by about J alpha.
     model_error_downhole_torque: float = 0.3
-    noise: Mapping[str, float] = field(default_factory=dict)  # "topic.field" -> std (SI)
+    # sensor noise std (SI) by "topic.field" (or another name of the channel table)
+    noise: Mapping[str, float] = field(default_factory=dict)
     nis_window: int = 100
     nis_reinit_factor: float = 8.0  # re-initialize when the windowed mean NIS > this x dof
 
@@ -49,3 +55,5 @@ class FilterConfig:
                 )
         if self.reorder_window_s < 0:
             raise EstimationError(f"reorder window must be >= 0 s, got {self.reorder_window_s!r}")
+        for key in self.noise:
+            signal(key, MEASURED_SIGNALS, "measured signal in the filter's noise")

@@ -23,6 +23,7 @@ import numpy as np
 from filterpy.kalman import predict
 from scipy.linalg.lapack import dposv
 
+from replay.channels import signal
 from twin.estimate.config import FilterConfig
 from twin.estimate.intake import MEASURED, SURFACE, Sample
 from twin.estimate.process import ProcessModel
@@ -84,10 +85,11 @@ class Ekf:
         # per (stream, channel): sensor variance and the modelling-error fraction with
         # whether it refers to the reference speed (else the reference torque)
         c = config
+        sensor_std = {signal(k).channel: float(v) for k, v in c.noise.items()}
         self._noise: dict[tuple[str, str], tuple[float, float, bool]] = {}
         for stream, measured in MEASURED.items():
             for _, channel, _ in measured:
-                sensor = float(c.noise.get(f"{stream}.{channel}", 0.0))
+                sensor = sensor_std.get(channel, 0.0)
                 if channel.endswith("speed"):
                     model = (c.model_error_speed, True)
                 elif channel == "downhole_torque":

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import NamedTuple
 
+from replay.channels import SETPOINT, from_clock, modelled, top_speed_reference_rpm
 from replay.codec import Message
 from replay.units import RAD_S_PER_RPM
 from twin.estimate.config import FilterConfig
@@ -20,14 +21,11 @@ from twin.sim.linear import KINEMATIC
 SURFACE = "surface"
 DOWNHOLE = "downhole"
 
-# Fields of each stream and the model channel each one measures (SI conversion factor).
+# Fields of each stream and the model channel each one measures (SI conversion factor),
+# from the channel table.
 MEASURED: dict[str, tuple[tuple[str, str, float], ...]] = {
-    SURFACE: (
-        ("rpm", "top_speed", RAD_S_PER_RPM),
-        ("torque_nm", "surface_torque", 1.0),
-        ("motor_torque_nm", "motor_torque", 1.0),
-    ),
-    DOWNHOLE: (("rpm", "bit_speed", RAD_S_PER_RPM), ("torque_nm", "downhole_torque", 1.0)),
+    stream: tuple((s.field, s.channel or "", s.si_factor) for s in modelled(stream))
+    for stream in (SURFACE, DOWNHOLE)
 }
 
 
@@ -54,7 +52,7 @@ def sample(msg: Message, t0_ns: int, config: FilterConfig, process: ProcessModel
     t = (msg.t_ns - t0_ns) / 1e9
     if stream == DOWNHOLE:
         c = config
-        t = (t - c.downhole_clock_offset_s) / (1.0 + c.downhole_clock_drift_ppm * 1e-6)
+        t = from_clock(t, c.downhole_clock_offset_s, c.downhole_clock_drift_ppm)
     values = {}
     for fname, channel, factor in MEASURED[stream]:
         v = msg.get(fname)
@@ -63,9 +61,7 @@ def sample(msg: Message, t0_ns: int, config: FilterConfig, process: ProcessModel
     u = None
     if stream == SURFACE:
         name = process.input_name()
-        raw = msg.get(name)
-        if raw is None and name == "setpoint_rpm":
-            raw = msg.get("rpm")
+        raw = top_speed_reference_rpm(msg.fields) if name == SETPOINT.field else msg.get(name)
         if raw is not None:
             u = float(raw) * (RAD_S_PER_RPM if name.endswith("rpm") else 1.0)
         if process.top_mode == KINEMATIC:
