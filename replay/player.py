@@ -9,7 +9,8 @@ to later queries. At the end a ``health`` message of service
 ``replay`` with status ``finished`` tells how many samples went to each topic, so a
 recorder can also detect loss at the tail. With ``--loop`` every pass shifts the sample
 times (in ``log_time`` and in the payload ``t_ns``) by the log's span, keeping time
-increasing for the consumers.
+increasing for the consumers. The replay runs on ``replay.service`` (no liveliness token,
+no periodic health: its one health message is the final one).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from tqdm import tqdm
 
 from replay import ReplayError, codec
 from replay.mcaplog import Log, LogMessage, read_log
+from replay.service import Runtime, ServiceSettings, Worker
 from replay.topics import HEALTH, TRUTH, encode_seq, key, meta_key, topic
 from replay.zenoh_io import json_encoding
 
@@ -37,6 +39,7 @@ REPLAY_SERVICE = "replay"
 # samples/s a subscriber's CPU per sample falls about 5x). Samples go out late by less
 # than a tick, never early.
 PACING_TICK_S = 0.005
+BATCH = 256  # samples sent in one turn at most, so the runtime's keep-alive goes on
 
 
 @dataclass(frozen=True)
@@ -176,16 +179,6 @@ class _Meta:
             q.undeclare()
 
 
-def _wait_matching(
-    pubs: dict[str, zenoh.Publisher], timeout_s: float, stop: threading.Event
-) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not stop.is_set():
-        if all(p.matching_status.matching for p in pubs.values()):
-            return
-        stop.wait(0.01)
-
-
 def open_log(path: str | Path, say: Callable[[str], None] = print) -> Log:
     """Read a log tolerantly; a truncated or damaged one is reported through ``say``."""
     log = read_log(path)
@@ -201,69 +194,117 @@ def replay_log(
     stop: threading.Event | None = None,
 ) -> ReplayReport:
     """Publish a log on ``session`` until it ends (or ``stop`` is set) and report."""
-    stop = stop or threading.Event()
     skipped: Counter[str] = Counter()
     items = _schedule(log, settings, skipped)
     if not items:
         raise ReplayError(f"{log.path}: no message to replay in the chosen window")
-    pubs = {
-        k: session.declare_publisher(
-            k,
-            encoding=json_encoding(t),
-            congestion_control=zenoh.CongestionControl.BLOCK,
-            reliability=zenoh.Reliability.RELIABLE,
+    player = _Player(session, log, settings, items)
+    service = ServiceSettings(settings.rig_id, REPLAY_SERVICE, health_every_s=None, token=False)
+    Runtime(session, service, player).run(stop or threading.Event())
+    return player.report(dict(skipped))
+
+
+class _Player(Worker):
+    """The publishers of a replay and its schedule, sent a tick's worth at a time."""
+
+    def __init__(
+        self, session: zenoh.Session, log: Log, settings: ReplaySettings, items: list[_Item]
+    ) -> None:
+        self._session = session
+        self._log = log
+        self._s = settings
+        self._items = items
+        self._pubs: dict[str, zenoh.Publisher] = {}
+        self._meta: _Meta | None = None
+        self._rt: Runtime | None = None
+        self._loop_ns = items[-1].log_time_ns - items[0].log_time_ns + 1_000_000
+        self._seq: Counter[str] = Counter()
+        self._published: Counter[str] = Counter()
+        self._next = 0  # index in ``items`` of the next sample
+        self._passes = 0
+        self._t_first = items[0].log_time_ns
+        self._t_last = self._t_first
+        self._start = 0.0  # monotonic time of the first sample; 0 before the wait for subscribers
+        self._woke = 0.0
+        self._wall = 0.0
+        self._done = False
+        self._bar = tqdm(
+            total=None if settings.loop else len(items),
+            unit="msg",
+            disable=not settings.progress or None,
+            desc=f"replay {settings.rig_id}",
         )
-        for k, t in {(i.key, i.topic) for i in items}
-    }
-    meta = _Meta(session, settings.rig_id, log)
-    _wait_matching(pubs, settings.wait_subscriber_s, stop)
-    meta.announce()
-    loop_ns = items[-1].log_time_ns - items[0].log_time_ns + 1_000_000
-    seq: Counter[str] = Counter()
-    published: Counter[str] = Counter()
-    rate = settings.rate
-    bar = tqdm(
-        total=None if settings.loop else len(items),
-        unit="msg",
-        disable=not settings.progress or None,
-        desc=f"replay {settings.rig_id}",
-    )
-    t_first = items[0].log_time_ns
-    t_last = t_first
-    start = time.monotonic()
-    woke = start
-    passes = 0
-    try:
-        while not stop.is_set():
-            offset = passes * loop_ns
-            passes += 1
-            for item in items:
-                if rate is not None:
-                    due = start + (item.log_time_ns + offset - t_first) / 1e9 / rate
-                    now = time.monotonic()
-                    if due > now:
-                        if stop.wait(max(due, woke + PACING_TICK_S) - now):
-                            break
-                        woke = time.monotonic()
-                elif stop.is_set():
-                    break
-                pubs[item.key].put(
-                    _shifted(item.data, offset), attachment=encode_seq(seq[item.key])
-                )
-                seq[item.key] += 1
-                published[item.topic] += 1
-                t_last = item.log_time_ns + offset
-                bar.update()
-            if not settings.loop:
-                break
-        wall = time.monotonic() - start
-        _finished(session, settings.rig_id, published)
-    finally:
-        bar.close()
-        meta.close()
-        for p in pubs.values():
-            p.undeclare()
-    return ReplayReport(dict(published), (t_last - t_first) / 1e9, wall, passes, dict(skipped))
+
+    def declare(self, rt: Runtime) -> None:
+        self._rt = rt
+        for k, t in {(i.key, i.topic) for i in self._items}:
+            self._pubs[k] = rt.publisher(
+                k,
+                t,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
+        self._meta = _Meta(self._session, self._s.rig_id, self._log)
+
+    @property
+    def finished(self) -> bool:
+        return self._done
+
+    def work(self, wait: bool) -> int:
+        """Publish what is due; wait (a tick at least, never past a stop) for the next."""
+        assert self._rt is not None and self._meta is not None
+        if not self._start:
+            self._wait_matching(self._rt)
+            self._meta.announce()
+            self._start = self._woke = time.monotonic()
+        rate, n = self._s.rate, 0
+        while not self._done and not self._rt.stopping and n < BATCH:
+            item = self._items[self._next]
+            offset = self._passes * self._loop_ns
+            if rate is not None:
+                due = self._start + (item.log_time_ns + offset - self._t_first) / 1e9 / rate
+                now = time.monotonic()
+                if due > now:
+                    if n == 0 and not self._rt.wait(max(due, self._woke + PACING_TICK_S) - now):
+                        self._woke = time.monotonic()
+                        continue
+                    return n
+            self._pubs[item.key].put(
+                _shifted(item.data, offset), attachment=encode_seq(self._seq[item.key])
+            )
+            self._seq[item.key] += 1
+            self._published[item.topic] += 1
+            self._t_last = item.log_time_ns + offset
+            self._bar.update()
+            n += 1
+            self._advance()
+        return n
+
+    def _advance(self) -> None:
+        self._next += 1
+        if self._next == len(self._items):
+            self._next = 0
+            self._passes += 1
+            self._done = not self._s.loop
+
+    def _wait_matching(self, rt: Runtime) -> None:
+        deadline = time.monotonic() + self._s.wait_subscriber_s
+        while time.monotonic() < deadline:
+            if all(p.matching_status.matching for p in self._pubs.values()) or rt.wait(0.01):
+                return
+
+    def close(self) -> None:
+        if self._start:
+            self._wall = time.monotonic() - self._start
+            _finished(self._session, self._s.rig_id, self._published)
+        self._bar.close()
+        if self._meta is not None:
+            self._meta.close()
+
+    def report(self, skipped: dict[str, int]) -> ReplayReport:
+        passes = self._passes + (self._next > 0)
+        span_s = (self._t_last - self._t_first) / 1e9
+        return ReplayReport(dict(self._published), span_s, self._wall, passes, skipped)
 
 
 def _finished(session: zenoh.Session, rig_id: str, published: Counter[str]) -> None:

@@ -11,12 +11,11 @@ The rig's metadata records (``drill/<rig-id>/meta/*``) arrive announced ahead of
 data, and are asked for whenever a file opens (a recorder that joins late, a rotated file);
 either way they go through the receive queue and into the open file when they arrive.
 Sequence numbers (``replay.sequence``, per key) reveal lost samples; the replay's final
-health message (``replay.player``) also reveals a lost tail. While it runs the recorder
-holds the liveliness token
+health message (``replay.player``) also reveals a lost tail. The recorder runs on
+``replay.service``: while it runs it holds the liveliness token
 ``drill/<rig-id>/alive/recorder`` and publishes its counts on ``drill/<rig-id>/health/recorder``
 every ``health_every_s`` (received, lost and invalid per topic, files; not recorded itself, so
-a file opens with the first sample from the rig); ``tick`` is called from its loop (a
-systemd watchdog keep-alive).
+a file opens with the first sample from the rig); at a stop it writes everything queued.
 """
 
 from __future__ import annotations
@@ -37,8 +36,8 @@ from replay.inbox import Inbox
 from replay.mcaplog import LogWriter
 from replay.player import REPLAY_SERVICE
 from replay.sequence import SequenceTracker
-from replay.topics import HEALTH, alive_key, decode_seq, key, meta_key, rig_keys, topic_of_key
-from replay.zenoh_io import json_encoding
+from replay.service import Runtime, ServiceSettings, Worker
+from replay.topics import HEALTH, decode_seq, key, meta_key, rig_keys, topic_of_key
 
 RECORDER_SERVICE = "recorder"
 
@@ -109,7 +108,7 @@ class _MetaReply:
     record: dict[str, str]
 
 
-class Recorder:
+class Recorder(Worker):
     """Subscribes to a rig's keys and writes what arrives; ``run`` until ``stop`` is set."""
 
     def __init__(
@@ -131,7 +130,6 @@ class Recorder:
         self._seq = SequenceTracker()  # per key
         self._tail_lost: Counter[str] = Counter()
         self._foreign = 0
-        self._started = time.monotonic()
         try:
             settings.out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -153,66 +151,53 @@ class Recorder:
             )
         )
 
-    def run(
-        self,
-        stop: threading.Event,
-        ready: Callable[[], None] | None = None,
-        tick: Callable[[], None] | None = None,
-    ) -> RecordReport:
-        rig = self._s.rig_id
-        sub = self._session.declare_subscriber(rig_keys(rig), self._on_sample)
-        health = self._session.declare_publisher(
-            key(rig, HEALTH.name, RECORDER_SERVICE), encoding=json_encoding(HEALTH.schema_name)
+    def run(self, stop: threading.Event, ready: Callable[[], None] | None = None) -> RecordReport:
+        """Record until ``stop`` is set; ``ready`` is called once the recorder listens."""
+        settings = ServiceSettings(
+            self._s.rig_id,
+            RECORDER_SERVICE,
+            health_every_s=self._s.health_every_s,
+            stop_drain_s=None,  # everything received is written
+            ready_status=f"recording {rig_keys(self._s.rig_id)}",
         )
-        token = self._session.liveliness().declare_token(alive_key(rig, RECORDER_SERVICE))
-        if ready:
-            ready()
-        next_health = time.monotonic()
-        try:
-            while not stop.is_set():
-                for item in self._inbox.take():
-                    self._dispatch(item)
-                if self._writer is not None:
-                    self._writer.flush_idle(self._s.max_chunk_s)
-                if tick:
-                    tick()
-                if time.monotonic() >= next_health:
-                    next_health = time.monotonic() + self._s.health_every_s
-                    health.put(codec.encode(HEALTH.name, self._health("ok")))
-        finally:
-            sub.undeclare()
-            self._drain()
-            health.put(codec.encode(HEALTH.name, self._health("finished")))
-            token.undeclare()
-            health.undeclare()
-            if self._writer is not None:
-                self._writer.close()
+        Runtime(self._session, settings, self, say=self._say).run(stop, ready)
         return self._report()
 
-    def _health(self, status: str) -> dict[str, object]:
+    def declare(self, rt: Runtime) -> None:
+        rt.subscriber(rig_keys(self._s.rig_id), self._on_sample)
+
+    def work(self, wait: bool) -> int:
+        items = self._inbox.take(wait)
+        for item in items:
+            self._dispatch(item)
+        if self._writer is not None:
+            self._writer.flush_idle(self._s.max_chunk_s)
+        return len(items)
+
+    def pending(self) -> int:
+        return len(self._inbox)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+    def health(self, status: str) -> dict[str, object]:
         r = self._report()
         counters = {f"received_{t}": n for t, n in r.received.items()}
         counters |= {f"lost_{t}": n for t, n in r.lost.items() if n}
         for t, reasons in r.invalid.items():
             counters |= {f"invalid_{reason}_{t}": n for reason, n in reasons.items()}
         counters |= {"files": len(r.files), "duplicates": r.duplicates, "foreign": r.foreign}
-        counters["queue_len"] = len(self._inbox)  # received, not yet written
         lost = sum(r.lost.values())
         fields: dict[str, object] = {
             "t_ns": time.time_ns(),
             "service": RECORDER_SERVICE,
             "status": "degraded" if status == "ok" and lost else status,
             "counters": counters,
-            "uptime_s": time.monotonic() - self._started,
         }
         if lost:
             fields["message"] = f"{lost} samples lost on the way (sequence numbers)"
         return fields
-
-    def _drain(self) -> None:
-        while items := self._inbox.take(wait=False):
-            for item in items:
-                self._dispatch(item)
 
     def _dispatch(self, item: _Sample | _MetaReply) -> None:
         if isinstance(item, _Sample):

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import threading
-from collections.abc import Iterator, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +28,7 @@ from replay.topics import ZENOH_ENCODING
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 MODES = ("client", "peer", "router")
+RETRY_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,23 @@ def open_session(settings: ZenohSettings) -> zenoh.Session:
         raise TransportError(f"cannot open a zenoh session ({settings.describe()}): {err}") from err
 
 
+def open_when_up(
+    settings: ZenohSettings, timeout_s: float, check: Callable[[], None] | None = None
+) -> zenoh.Session:
+    """A session to a router that may still be starting, tried every ``RETRY_S`` until
+    ``timeout_s``; ``check`` is called before each try (it raises to give up)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if check is not None:
+            check()
+        try:
+            return open_session(settings)
+        except TransportError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(RETRY_S)
+
+
 def service_settings(
     connect: Sequence[str] | None, config_file: str | Path | None = None
 ) -> ZenohSettings:
@@ -98,6 +118,13 @@ def open_service_session(
             raise
     embedded = ZenohSettings("router", listen=(DEFAULT_ENDPOINT,))
     return open_session(embedded), f"zenoh embedded router, listen {DEFAULT_ENDPOINT}"
+
+
+def free_endpoint() -> str:
+    """A TCP endpoint on loopback whose port was free a moment ago (for a router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def json_encoding(schema: str) -> zenoh.Encoding:

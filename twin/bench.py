@@ -15,10 +15,12 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from replay.inbox import Inbox
+from replay.service import Runtime, ServiceSettings, Worker, wait_alive
+from replay.topics import BIT_STATE, SURFACE
 from replay.units import RAD_S_PER_RPM
 from twin.analysis.modes import natural_frequencies
 from twin.data import model_path, rig_path
-from twin.errors import TwinError
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.reference import simulate_reference
@@ -223,9 +225,8 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     from pathlib import Path
 
     from replay.mcaplog import read_log
-    from replay.zenoh_io import ZenohSettings, open_session
+    from replay.zenoh_io import ZenohSettings, free_endpoint, open_when_up
     from twin.services.twin_service import SERVICE as TWIN_SERVICE
-    from twin.up import free_endpoint
 
     def start(*args: str) -> subprocess.Popen[bytes]:
         return subprocess.Popen(
@@ -238,7 +239,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory() as d:
             log = read_log(_field_log(Path(d) / "f.mcap", duration_s))
-        session = _open_when_up(open_session, ZenohSettings("client", connect=(endpoint,)))
+        session = open_when_up(ZenohSettings("client", connect=(endpoint,)), ROUTER_UP_S)
         runs = (
             ("relay", "1x", 1.0),
             ("svc", "1x", 1.0),
@@ -274,6 +275,8 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
 
 
 RELAY_SERVICE = "relay"
+ROUTER_UP_S = 20.0
+SERVICE_UP_S = 30.0
 
 
 def _e2e_run(
@@ -287,7 +290,7 @@ def _e2e_run(
 
     from replay import codec
     from replay.player import ReplaySettings, replay_log
-    from replay.topics import HEALTH, alive_key, key
+    from replay.topics import HEALTH, key
 
     got: dict[int, float] = {}
     pub_times: dict[int, float] = {}
@@ -315,7 +318,7 @@ def _e2e_run(
         session.declare_subscriber(key(rig_id, "surface"), on_surface),
         session.declare_subscriber(key(rig_id, HEALTH.name, service), on_health),
     ]
-    _wait_alive(session, alive_key(rig_id, service))
+    wait_alive(session, rig_id, (service,), SERVICE_UP_S)
     n_surface = log.counts()["surface"]
     settings = ReplaySettings(rig_id, rate=rate, progress=False, wait_subscriber_s=5.0)
     replay_log(log, session, settings)
@@ -344,68 +347,34 @@ def _e2e_run(
 
 def relay(endpoint: str, rig_id: str) -> None:
     """The baseline service of ``bench_service``: the twin's receive path (a callback that
-    enqueues, a worker thread that publishes) with no work, answering each surface sample
-    with its own payload on ``bit_state``; until SIGTERM."""
-    import threading
-    from collections import deque
-
-    from replay.topics import alive_key, key
+    enqueues into an inbox that wakes the worker, on the service runtime) with no work,
+    answering each surface sample with its own payload on ``bit_state``; until SIGTERM."""
     from replay.zenoh_io import ZenohSettings, open_session, stop_on_signals
 
     session = open_session(ZenohSettings("client", connect=(endpoint,)))
-    pub = session.declare_publisher(key(rig_id, "bit_state"))
-    queue: deque[bytes] = deque()
-    cond = threading.Condition()
-
-    def on_surface(sample: Any) -> None:
-        payload = sample.payload.to_bytes()
-        with cond:
-            queue.append(payload)
-            cond.notify()
-
-    def work(stop: threading.Event) -> None:
-        while not stop.is_set():
-            with cond:
-                if not queue:
-                    cond.wait(timeout=0.1)
-                payload = queue.popleft() if queue else None
-            if payload is not None:
-                pub.put(payload)
-
+    settings = ServiceSettings(rig_id, RELAY_SERVICE, health_every_s=None)
     with stop_on_signals() as stop:
-        worker = threading.Thread(target=work, args=(stop,), daemon=True)
-        worker.start()
-        sub = session.declare_subscriber(key(rig_id, "surface"), on_surface)
-        token = session.liveliness().declare_token(alive_key(rig_id, RELAY_SERVICE))
-        while not stop.wait(0.2):  # the handler runs once the main thread does (see the router)
-            pass
-    token.undeclare()
-    sub.undeclare()
-    worker.join(timeout=5)
+        Runtime(session, settings, _Relay()).run(stop)
     session.close()
 
 
-def _open_when_up(open_fn: Callable[[Any], Any], settings: Any, timeout_s: float = 20.0) -> Any:
-    """A session to a router that is still starting: retried until it answers."""
-    from replay import TransportError
+class _Relay(Worker):
+    def __init__(self) -> None:
+        self._inbox: Inbox[bytes] = Inbox(idle_s=0.1, wake=True)
+        self._pub: Any = None
 
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            return open_fn(settings)
-        except TransportError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)
+    def declare(self, rt: Runtime) -> None:
+        self._pub = rt.publisher(rt.key(BIT_STATE.name), BIT_STATE.schema_name)
+        rt.payload_subscriber(rt.key(SURFACE.name), lambda payload, _: self._inbox.put(payload))
 
+    def work(self, wait: bool) -> int:
+        items = self._inbox.take(wait)
+        for payload in items:
+            self._pub.put(payload)
+        return len(items)
 
-def _wait_alive(session: Any, token_key: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if list(session.liveliness().get(token_key, timeout=1.0)):
-            return
-        time.sleep(0.2)
-    raise TwinError(f"no live service at {token_key} after {timeout_s} s")
+    def pending(self) -> int:
+        return len(self._inbox)
 
 
 def bench_alerts() -> dict[str, Any]:

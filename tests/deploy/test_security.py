@@ -19,10 +19,9 @@ import pytest
 import zenoh
 
 from replay.mcaplog import read_log
-from replay.topics import key, meta_key
+from replay.topics import alive_key, key, meta_key
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
-from twin.services.twin_service import liveliness_key
 
 RIG = "sec-rig"
 SURFACE = key(RIG, "surface")
@@ -306,9 +305,9 @@ def test_spoofed_surface_data_never_reaches_the_rig_services(
         # the services' liveliness tokens reach a viewer (what ``twin status`` lists)
         alive = list(watcher.liveliness().get(f"drill/{RIG}/alive/*", timeout=3.0))
         assert sorted(str(r.ok.key_expr) for r in alive if r.ok) == [
-            liveliness_key(RIG, "alerts"),
-            liveliness_key(RIG, "recorder"),
-            liveliness_key(RIG, "twin"),
+            alive_key(RIG, "alerts"),
+            alive_key(RIG, "recorder"),
+            alive_key(RIG, "twin"),
         ]
 
         # valid certificate, valid messages, wrong role: the router drops every sample

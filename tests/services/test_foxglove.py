@@ -25,7 +25,7 @@ import websockets.sync.client as ws_client
 import zenoh
 
 import schemas
-from replay import codec
+from replay import ReplayError, codec
 from replay.mcaplog import read_log
 from replay.topics import key
 from replay.zenoh_io import ZenohSettings, json_encoding, open_session
@@ -241,5 +241,5 @@ def test_settings_tell_loopback_binds_and_refuse_bad_values() -> None:
     assert ws_url("::1", 8765) == "ws://[::1]:8765"
     with pytest.raises(TwinError, match="--port"):
         BridgeSettings("r1", port=70000)
-    with pytest.raises(TwinError, match="rig id"):
+    with pytest.raises(ReplayError, match="rig id"):  # the data plane's check
         BridgeSettings("rig/1")

@@ -208,7 +208,7 @@ def twin_service(streams: dict[str, list[dict[str, Any]]]) -> Any:
         say=lambda _: None,
         sensors_from_replay=False,
     )
-    svc.start(worker=False)
+    svc.start()
     yield svc, Feed(streams)  # one feed: the streams go on from example to example
     c = svc.health()["counters"]
     # the fuzzing reached the filter: estimates of accepted samples came out

@@ -14,11 +14,10 @@ import zenoh
 
 from replay import codec
 from replay.mcaplog import read_log
-from replay.topics import key
+from replay.topics import alive_key, key
 from replay.zenoh_io import ZenohSettings, open_session
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
-from twin.services.twin_service import liveliness_key
 
 RIG_ID = "svc-test"
 
@@ -63,7 +62,7 @@ def test_service_publishes_bit_state_for_every_surface_sample_and_reloads(
     try:
         sub = session.declare_subscriber(key(RIG_ID, "bit_state"), on_bit)
         sub_h = session.declare_subscriber(key(RIG_ID, "health", service="twin"), on_health)
-        alive = list(session.liveliness().get(liveliness_key(RIG_ID), timeout=5.0))
+        alive = list(session.liveliness().get(alive_key(RIG_ID, "twin"), timeout=5.0))
         assert any(r.ok is not None for r in alive), "no liveliness token of the service"
         rep = start_service(
             "replay",
@@ -155,7 +154,7 @@ def test_streams_are_taken_in_sample_order_whatever_their_arrival_order(
             sensors_from_replay=False,
             queue_size=100_000,
         )
-        svc.start(worker=False)
+        svc.start()
         for topic in ("downhole", "surface"):  # all of one stream, then all of the other
             for m in log.of_topic(topic):
                 svc.receive(topic, m.data)

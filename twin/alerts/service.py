@@ -11,15 +11,16 @@ is counted and reported, and the service goes on. A stale ``bit_state`` (the twi
 has no input, ``stale: true``) is counted (``stale_bit_state``) and not stepped: it carries
 no new information about the bit. Sequence numbers of the inputs (attachments) reveal
 samples lost on the way (``missed_<topic>``, ``replay.sequence.SequenceTracker``), a
-router restart for instance, after which the Zenoh client reconnects by itself. Under
-systemd the worker loop sends the watchdog keep-alive. The worker takes a batch of samples
-at a time (``replay.inbox``), so a backlog never holds off the keep-alive, the health or a stop; on
-a stop it works off what is queued for at most ``STOP_DRAIN_S`` and counts what is left
-(``unprocessed_at_stop``).
+router restart for instance, after which the Zenoh client reconnects by itself. The
+service runs on ``replay.service`` (token, health, systemd watchdog, stop): the worker takes
+a batch of samples at a time (``replay.inbox``), so a backlog never holds off the keep-alive,
+the health or a stop; on a stop it works off what is queued for at most ``STOP_DRAIN_S`` and
+counts what is left (``unprocessed_at_stop``).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import threading
@@ -33,22 +34,20 @@ import zenoh
 from replay import codec
 from replay.inbox import Inbox
 from replay.sequence import SequenceTracker
-from replay.topics import ALERT, BIT_STATE, DOWNHOLE, HEALTH, SURFACE, decode_seq, key, meta_key
-from replay.zenoh_io import json_encoding, open_service_session, stop_on_signals
+from replay.service import STOP_DRAIN_S, Runtime, ServiceSettings, Worker, service_session
+from replay.systemd import SystemdNotifier
+from replay.topics import ALERT, BIT_STATE, DOWNHOLE, SURFACE, decode_seq, meta_key
+from replay.zenoh_io import stop_on_signals
 from twin.alerts.node import NodeConfig, NodeState, step
 from twin.errors import EXPECTED_ERRORS
 from twin.rig import parse_rig
-from twin.services.scaffold import SystemdNotifier
-from twin.services.twin_service import liveliness_key
 
 SERVICE = "alerts"
 INPUTS = (BIT_STATE.name, SURFACE.name, DOWNHOLE.name)
 QUEUE_SIZE = 100_000
-HEALTH_EVERY_S = 1.0
-STOP_DRAIN_S = 5.0
 
 
-class AlertService:
+class AlertService(Worker):
     def __init__(
         self,
         session: zenoh.Session,
@@ -59,29 +58,28 @@ class AlertService:
         notifier: SystemdNotifier | None = None,
         stop_drain_s: float = STOP_DRAIN_S,
     ) -> None:
-        self._session = session
         self._rig = rig_id
         self._state = NodeState(config=config)
         self._say = say
         self._inbox: Inbox[tuple[str, bytes, float]] = Inbox(maxlen=queue_size)
         self._counters: Counter[str] = Counter()
         self._decoder = codec.Decoder()
-        self._started = time.monotonic()
-        self._notifier = notifier or SystemdNotifier.from_env()
         self._seq = SequenceTracker()
         self._lag_s = 0.0
-        self._stop_drain_s = stop_drain_s
+        self._pub: zenoh.Publisher | None = None
+        self._runtime = Runtime(
+            session,
+            ServiceSettings(
+                rig_id, SERVICE, stop_drain_s=stop_drain_s, ready_status=f"alerts for rig {rig_id}"
+            ),
+            self,
+            notifier,
+            say,
+        )
 
     @property
     def state(self) -> NodeState:
         return self._state
-
-    def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
-        def on_sample(sample: zenoh.Sample) -> None:
-            att = sample.attachment
-            self.enqueue(topic, sample.payload.to_bytes(), None if att is None else att.to_bytes())
-
-        return on_sample
 
     def enqueue(self, topic: str, payload: bytes, attachment: bytes | None = None) -> None:
         """A received sample (all a Zenoh callback does): sequence number counted, payload
@@ -90,46 +88,32 @@ class AlertService:
         self._inbox.put((topic, payload, time.monotonic()))
 
     def run(self, stop: threading.Event) -> dict[str, int]:
-        s = self._session
-        subs = [s.declare_subscriber(key(self._rig, t), self._callback(t)) for t in INPUTS]
-        pub = s.declare_publisher(
-            key(self._rig, ALERT.name),
-            encoding=json_encoding(ALERT.schema_name),
+        """Serve until ``stop`` is set; the counters at the end."""
+        rt = self._runtime
+        rt.run(stop, lambda: self._say(f"alerts service ready: drill/{self._rig}/alerts"))
+        left = rt.unprocessed_at_stop
+        return {**self._totals(), **({"unprocessed_at_stop": left} if left else {})}
+
+    def declare(self, rt: Runtime) -> None:
+        self._pub = rt.publisher(
+            rt.key(ALERT.name),
+            ALERT.schema_name,
             congestion_control=zenoh.CongestionControl.BLOCK,
             reliability=zenoh.Reliability.RELIABLE,
         )
-        health = s.declare_publisher(
-            key(self._rig, HEALTH.name, SERVICE), encoding=json_encoding(HEALTH.schema_name)
-        )
-        token = s.liveliness().declare_token(liveliness_key(self._rig, SERVICE))
-        self._say(f"alerts service ready: drill/{self._rig}/alerts")
-        self._notifier.ready(f"alerts for rig {self._rig}")
-        next_health = time.monotonic()
-        try:
-            while not stop.is_set():
-                self._notifier.watchdog()
-                for topic, payload, received in self._inbox.take():
-                    self._lag_s = time.monotonic() - received
-                    self.handle(topic, payload, pub)
-                if time.monotonic() >= next_health:
-                    health.put(codec.encode(HEALTH.name, self.health("ok")))
-                    next_health = time.monotonic() + HEALTH_EVERY_S
-            self._notifier.stopping()
-            deadline = time.monotonic() + self._stop_drain_s
-            while time.monotonic() < deadline and (items := self._inbox.take(wait=False)):
-                for topic, payload, _ in items:
-                    self.handle(topic, payload, pub)
-            if self._inbox:
-                self._counters["unprocessed_at_stop"] = len(self._inbox)
-                self._say(f"stopped with {len(self._inbox)} samples not worked off")
-            health.put(codec.encode(HEALTH.name, self.health("finished")))
-        finally:
-            token.undeclare()
-            for sub in subs:
-                sub.undeclare()
-            pub.undeclare()
-            health.undeclare()
-        return self._totals()
+        for t in INPUTS:
+            rt.payload_subscriber(rt.key(t), functools.partial(self.enqueue, t))
+
+    def work(self, wait: bool) -> int:
+        assert self._pub is not None
+        items = self._inbox.take(wait)
+        for topic, payload, received in items:
+            self._lag_s = time.monotonic() - received
+            self.handle(topic, payload, self._pub)
+        return len(items)
+
+    def pending(self) -> int:
+        return len(self._inbox)
 
     def handle(self, topic: str, payload: bytes, pub: zenoh.Publisher) -> None:
         """One input sample, in the worker: decode, step the node, publish its alerts."""
@@ -162,15 +146,11 @@ class AlertService:
         """The health message now (``ok`` turns ``degraded`` after an error)."""
         if status == "ok" and self._counters["errors"]:
             status = "degraded"
-        counters = {**self._totals(), **self._seq.counts()}
-        counters["notify_errors"] = self._notifier.errors
-        counters["queue_len"] = len(self._inbox)
         return {
             "t_ns": time.time_ns(),
             "service": SERVICE,
             "status": status,
-            "counters": counters,
-            "uptime_s": time.monotonic() - self._started,
+            "counters": {**self._totals(), **self._seq.counts()},
             "lag_s": max(self._lag_s, 0.0),
         }
 
@@ -209,8 +189,7 @@ def serve(
 ) -> int:
     """Run the service until SIGTERM/SIGINT; ``make_config`` gets the served bit radius."""
     say = lambda text: print(text, flush=True)  # noqa: E731
-    session, how = open_service_session(connect, config_file)
-    try:
+    with service_session(connect, config_file) as (session, how):
         say(how)
         config = make_config(rig_radius(session, rig_id))
         if config.bit_radius_m is None:
@@ -218,7 +197,5 @@ def serve(
         with stop_on_signals() as stop:
             counters = AlertService(session, rig_id, config, say).run(stop)
         say("alerts service stopped: " + json.dumps(counters, sort_keys=True))
-    finally:
-        session.close()
     sys.stdout.flush()
     return 0

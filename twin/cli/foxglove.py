@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from replay.zenoh_io import open_service_session, stop_on_signals
+    from replay.service import service_session
+    from replay.zenoh_io import stop_on_signals
     from twin.services.foxglove_bridge import BridgeSettings, FoxgloveBridge, import_foxglove
 
     say = functools.partial(print, flush=True)
@@ -44,18 +45,14 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-    session, how = open_service_session(args.connect, args.config)
-    try:
+    with service_session(args.connect, args.config) as (session, how):
         bridge = FoxgloveBridge(session, settings, say)
         with stop_on_signals() as stop:
-            url = bridge.start()
-            try:
-                say(f"twin foxglove: {how}; rig id {args.rig_id}; serving on {url}: ready")
-                while not stop.wait(0.2):
-                    pass
-            finally:
-                bridge.stop()
+            bridge.run(
+                stop,
+                lambda: say(
+                    f"twin foxglove: {how}; rig id {args.rig_id}; serving on {bridge.url}: ready"
+                ),
+            )
         say(f"twin foxglove: stopped ({bridge.summary()})")
-    finally:
-        session.close()
     return 0

@@ -25,27 +25,19 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from replay.recorder import Recorder, RecordSettings
+    from replay.service import service_session
     from replay.topics import check_rig_id, rig_keys
-    from replay.zenoh_io import open_service_session, stop_on_signals
-    from twin.services.scaffold import SystemdNotifier
+    from replay.zenoh_io import stop_on_signals
 
     say = functools.partial(print, flush=True)
     settings = RecordSettings(
         rig_id=check_rig_id(args.rig_id), out_dir=Path(args.out), rotate_s=args.rotate_s
     )
-    notifier = SystemdNotifier.from_env()
-
-    def ready() -> None:
-        say(f"recording {rig_keys(args.rig_id)} to {args.out}")
-        notifier.ready(f"recording {rig_keys(args.rig_id)}")
-
-    session, how = open_service_session(args.connect, args.config)
-    try:
+    with service_session(args.connect, args.config) as (session, how):
         say(how)
         with stop_on_signals() as stop:
-            report = Recorder(session, settings, say).run(stop, ready=ready, tick=notifier.watchdog)
-        notifier.stopping()
+            report = Recorder(session, settings, say).run(
+                stop, ready=lambda: say(f"recording {rig_keys(args.rig_id)} to {args.out}")
+            )
         say(report.text())
-    finally:
-        session.close()
     return 0

@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
-    from replay.zenoh_io import open_service_session, stop_on_signals
+    from replay.service import service_session
+    from replay.zenoh_io import stop_on_signals
     from twin.estimate.filter import FilterConfig
     from twin.rig import load_rig
     from twin.services.twin_service import TwinService
@@ -45,25 +46,21 @@ def run(args: argparse.Namespace) -> int:
         downhole_clock_offset_s=args.downhole_clock_offset,
     )
     chain = load_rig(args.rig)
-    session, how = open_service_session(args.connect, args.config)
-    try:
+    with service_session(args.connect, args.config) as (session, how):
         service = TwinService(
             session, args.rig_id, chain, args.model, config, queue_size=args.queue_size, say=say
         )
         previous = signal.signal(signal.SIGHUP, lambda s, f: service.reload_requested.set())
         try:
             with stop_on_signals() as stop:
-                service.start()
-                say(
-                    f"twin run: {how}; rig {chain.name}, model {service.estimator.model.name}, "
-                    f"rig id {args.rig_id}: ready"
+                service.run(
+                    stop,
+                    lambda: say(
+                        f"twin run: {how}; rig {chain.name}, model "
+                        f"{service.estimator.model.name}, rig id {args.rig_id}: ready"
+                    ),
                 )
-                while not stop.wait(0.2):
-                    pass
-            service.stop()
         finally:
             signal.signal(signal.SIGHUP, previous)
         say(f"twin run: stopped ({dict(service.counters)})")
-    finally:
-        session.close()
     return 0

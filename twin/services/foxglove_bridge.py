@@ -4,13 +4,14 @@ The bridge subscribes to ``drill/R/**`` and offers every topic of the data-plane
 (``replay.topics``) as a Foxglove channel named by its Zenoh key (``drill/R/twin/bit_state``,
 ``drill/R/health/twin``, ...), with the project's JSON Schema (schema encoding
 ``jsonschema``, message encoding ``json``). Each message goes out as received, with log time
-= its ``t_ns``. Zenoh callbacks only enqueue; one worker thread validates
-(``replay.codec``) and logs, so a slow viewer never stalls the receive thread. The queue is
-bounded: when full, the oldest sample is dropped and counted. Invalid payloads are counted
-by reason and skipped; keys outside the contract are counted as foreign.
-The bridge only subscribes (no publisher, no liveliness token), so it fits the viewer role
-of an access-control configuration. The WebSocket server has no authentication: it binds
-loopback unless told otherwise (``deploy/foxglove.md``).
+= its ``t_ns``. It runs on ``replay.service``: Zenoh callbacks only enqueue
+(``replay.inbox``); the runtime's loop validates (``replay.codec``) and logs, so a slow viewer
+never stalls the receive thread. The queue is bounded: when full, the oldest sample is
+dropped and counted. Invalid payloads are counted by reason and skipped; keys outside the
+contract are counted as foreign. The bridge only subscribes (no publisher, no health, no
+liveliness token), so it fits the viewer role of an access-control configuration. The
+WebSocket server has no authentication: it binds loopback unless told otherwise
+(``deploy/foxglove.md``).
 foxglove-sdk is an optional extra (``pip install 'drill-twin[foxglove]'``), imported only
 when a bridge starts.
 """
@@ -20,7 +21,7 @@ from __future__ import annotations
 import ipaddress
 import json
 import threading
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
@@ -30,6 +31,8 @@ import zenoh
 
 import schemas
 from replay import codec
+from replay.inbox import Inbox
+from replay.service import Runtime, ServiceSettings, Worker
 from replay.topics import ALERT, TOPICS, Topic, check_rig_id, key, rig_keys, topic_of_key
 from twin.errors import TwinError
 
@@ -90,8 +93,8 @@ class _Sample:
     payload: bytes
 
 
-class FoxgloveBridge:
-    """Zenoh subscriber, worker thread and Foxglove channels of one rig; ``start``/``stop``."""
+class FoxgloveBridge(Worker):
+    """Zenoh subscriber, worker loop and Foxglove channels of one rig."""
 
     def __init__(
         self,
@@ -105,19 +108,24 @@ class FoxgloveBridge:
         self._fox = import_foxglove()
         self._context = self._fox.Context()
         self._channels: dict[str, Any] = {}  # Zenoh key -> foxglove.Channel (worker thread)
-        self._queue: deque[_Sample] = deque(maxlen=settings.queue_size)
-        self._cond = threading.Condition()
+        self._inbox: Inbox[_Sample] = Inbox(maxlen=settings.queue_size)
         self._decoder = codec.Decoder(max_future_s=settings.max_future_s)
         self.counters: Counter[str] = Counter()
-        self._stop = threading.Event()
-        self._worker = threading.Thread(target=self._work, name="foxglove-worker", daemon=True)
         self._server: Any = None
-        self._sub: zenoh.Subscriber | None = None
+        self.url = ""
+        service = ServiceSettings(
+            settings.rig_id, SERVICE, health_every_s=None, token=False, stop_drain_s=None
+        )
+        self._runtime = Runtime(session, service, self, say=say)
 
     # ------------------------------------------------------------ lifecycle
 
-    def start(self) -> str:
-        """Advertise the rig's channels, serve them and subscribe; return the ws:// URL."""
+    def run(self, stop: threading.Event, ready: Callable[[], None]) -> None:
+        """Serve until ``stop`` is set; ``ready`` is called once ``url`` is served."""
+        self._runtime.run(stop, ready)
+
+    def declare(self, rt: Runtime) -> None:
+        """Advertise the rig's channels, serve them and subscribe."""
         for t in TOPICS.values():
             if not t.per_service:
                 self._channel(key(self._s.rig_id, t.name), t)
@@ -133,18 +141,10 @@ class FoxgloveBridge:
             raise TwinError(
                 f"cannot serve Foxglove WebSocket on {ws_url(self._s.host, self._s.port)}: {err}"
             ) from err
-        self._worker.start()
-        self._sub = self._session.declare_subscriber(rig_keys(self._s.rig_id), self._on_sample)
-        return ws_url(self._s.host, int(self._server.port))
+        self.url = ws_url(self._s.host, int(self._server.port))
+        rt.subscriber(rig_keys(self._s.rig_id), self._on_sample)
 
-    def stop(self) -> None:
-        if self._sub is not None:
-            self._sub.undeclare()
-        self._stop.set()
-        with self._cond:
-            self._cond.notify_all()
-        if self._worker.is_alive():
-            self._worker.join(timeout=10)
+    def close(self) -> None:
         if self._server is not None:
             self._server.stop()
         for ch in self._channels.values():
@@ -153,25 +153,18 @@ class FoxgloveBridge:
     # ------------------------------------------------------------ receive side
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        with self._cond:
-            if len(self._queue) == self._queue.maxlen:
-                self.counters["dropped_queue_full"] += 1
-            self._queue.append(_Sample(str(sample.key_expr), sample.payload.to_bytes()))
-            self._cond.notify()
+        self._inbox.put(_Sample(str(sample.key_expr), sample.payload.to_bytes()))
 
     # ------------------------------------------------------------ worker
 
-    def _work(self) -> None:
-        while True:
-            with self._cond:
-                while not self._queue and not self._stop.is_set():
-                    self._cond.wait(timeout=0.2)
-                if not self._queue:
-                    return  # stopped and drained
-                batch = list(self._queue)
-                self._queue.clear()
-            for s in batch:
-                self._forward(s)
+    def work(self, wait: bool) -> int:
+        items = self._inbox.take(wait)
+        for s in items:
+            self._forward(s)
+        return len(items)
+
+    def pending(self) -> int:
+        return len(self._inbox)
 
     def _forward(self, s: _Sample) -> None:
         self.counters["received"] += 1
@@ -212,7 +205,7 @@ class FoxgloveBridge:
         return (
             f"received {self.counters['received']}, logged {sum(logged.values())} {logged}, "
             f"rejected {sum(rejected.values())} {rejected}, "
-            f"dropped {self.counters['dropped_queue_full']}, foreign {self.counters['foreign']}"
+            f"dropped {self._inbox.dropped}, foreign {self.counters['foreign']}"
         )
 
 

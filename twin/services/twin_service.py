@@ -1,11 +1,11 @@
-"""``twin run``: the estimator as a long-lived Zenoh service.
+"""``twin run``: the estimator as a long-lived Zenoh service (on ``replay.service``).
 
-Receive threads (Zenoh callbacks) only decode, validate and enqueue; one worker thread runs
-the pure filter step and publishes; the smoother runs in a process of its own
-(``twin.services.smoother_process``, its drops and restarts counted in health). The queue
-is bounded: when full, the oldest message
-is dropped and counted. The service holds a liveliness token ``drill/R/alive/twin`` while
-running, publishes ``drill/R/twin/bit_state`` for every surface sample,
+Receive threads (Zenoh callbacks) only decode, validate and enqueue (``replay.inbox``, woken
+at once by a sample); the runtime's loop runs the pure filter step and publishes; the
+smoother runs in a process of its own (``twin.services.smoother_process``, its drops and
+restarts counted in health). The queue of each stream is bounded: when full, the oldest
+message is dropped and counted. The service holds a liveliness token ``drill/R/alive/twin``
+while running, publishes ``drill/R/twin/bit_state`` for every surface sample,
 ``drill/R/twin/bit_state_smoothed`` a smoother lag later, and ``drill/R/health/twin``
 every second. The model YAML is reloaded on request (SIGHUP) or when the file changes;
 the filter keeps its state across a reload when the state layout stays the same.
@@ -25,12 +25,13 @@ samples the filter runs surface-only and goes back to fused when they return
 so a consumer counts what it missed; its publisher drops (``CongestionControl.DROP``)
 rather than wait for a slow subscriber. A message the decoder refuses is counted by
 reason (``rejected_<reason>_<topic>``); an error while stepping is counted (``errors``)
-and the service goes on. Under systemd the worker loop sends the watchdog keep-alive
-(``twin.services.scaffold.SystemdNotifier``).
+and the service goes on. On a stop it works off what is queued for at most
+``replay.service.STOP_DRAIN_S``.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import threading
@@ -44,21 +45,20 @@ import numpy as np
 import zenoh
 
 from replay import codec
+from replay.inbox import Inbox
 from replay.sequence import SequenceTracker
+from replay.service import Runtime, ServiceSettings, Worker
+from replay.systemd import SystemdNotifier
 from replay.topics import (
     BIT_STATE,
     BIT_STATE_SMOOTHED,
     DOWNHOLE,
-    HEALTH,
     SURFACE,
-    alive_key,
     check_rig_id,
     decode_seq,
     encode_seq,
-    key,
     meta_key,
 )
-from replay.zenoh_io import json_encoding
 from twin.errors import EXPECTED_ERRORS
 from twin.estimate.estimator import Estimator, Step
 from twin.estimate.filter import FilterConfig
@@ -72,11 +72,9 @@ from twin.estimate.offline import sensor_settings
 from twin.estimate.smoother import SmoothedEstimate
 from twin.physics.model import Model, load_model
 from twin.rig import LumpedChain
-from twin.services.scaffold import SystemdNotifier
 from twin.services.smoother_process import SmootherProcess
 
 SERVICE = "twin"
-HEALTH_PERIOD_S = 1.0
 WATCH_PERIOD_S = 0.5
 LATENCY_WINDOW = 2000
 STALE_AFTER_S = 1.0  # never stale sooner: a loaded host may pause a stream this long
@@ -84,14 +82,13 @@ STALE_AFTER_PERIODS = 10  # surface sample intervals without input
 STALE_EVERY_S = 0.5
 SPREAD_WINDOW = 500  # recent estimates whose spread a stale estimate grows towards
 BATCH = 32  # messages the worker takes from the queues at a time
+IDLE_S = 0.1  # longest wait for input (a sample wakes the worker at once)
+
+_Queued = tuple[codec.Message, float]  # a message and when it was received
 
 
-def liveliness_key(rig_id: str, service: str = SERVICE) -> str:
-    return alive_key(rig_id, service)
-
-
-class TwinService:
-    """Subscribers, worker thread and publishers around one ``Estimator``."""
+class TwinService(Worker):
+    """Subscribers, worker loop and publishers around one ``Estimator``."""
 
     def __init__(
         self,
@@ -114,27 +111,32 @@ class TwinService:
         self._smoother = SmootherProcess()
         self.estimator = self._estimator(chain, load_model(self.model_path), config)
         self._mtime = self._model_mtime()
-        # One queue per stream, merged by sample time: Zenoh runs each subscriber's
-        # callbacks on its own thread, so across streams the arrival order is not the
-        # sample order (seconds apart when a replay runs at full speed).
-        self._queues: dict[str, deque[tuple[codec.Message, float]]] = {
+        # The callbacks' inbox is moved into one queue per stream, merged by sample time:
+        # Zenoh runs each subscriber's callbacks on its own thread, so across streams the
+        # arrival order is not the sample order (seconds apart when a replay runs at full
+        # speed).
+        self._inbox: Inbox[tuple[str, codec.Message, float]] = Inbox(
+            maxlen=2 * queue_size, idle_s=IDLE_S, wake=True
+        )
+        self._queues: dict[str, deque[_Queued]] = {
             t: deque(maxlen=queue_size) for t in (SURFACE.name, DOWNHOLE.name)
         }
-        self._cond = threading.Condition()
         self._lock = threading.Lock()
         self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
         self.counters: Counter[str] = Counter()
         self.reload_requested = threading.Event()
-        self._stop = threading.Event()
         self._latency_s: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._sensors_pending = sensors_from_replay
-        self._started = time.monotonic()
-        self._worker = threading.Thread(target=self._work, name="twin-worker", daemon=True)
-        self._subs: list[zenoh.Subscriber] = []
         self._pubs: dict[str, zenoh.Publisher] = {}
-        self._token: zenoh.LivelinessToken | None = None
         self._note = ""
-        self.notifier = notifier or SystemdNotifier.from_env()
+        self._next_watch = 0.0
+        self._runtime = Runtime(
+            session,
+            ServiceSettings(self.rig_id, SERVICE, ready_status=f"twin for rig {self.rig_id}"),
+            self,
+            notifier,
+            lambda text: say(f"twin run: {text}"),
+        )
         self._seq = SequenceTracker()
         self._out_seq: Counter[str] = Counter()
         self._last_surface = time.monotonic()  # receipt of the last accepted surface sample
@@ -148,53 +150,32 @@ class TwinService:
 
     # ------------------------------------------------------------ lifecycle
 
-    def start(self, worker: bool = True) -> None:
-        """Declare publishers, subscribers and the token; ``worker=False`` leaves the
-        processing to ``process_pending`` calls (tests driving the service step by step)."""
-        self._smoother.start(self.estimator.filter.n)
-        for t in (BIT_STATE, BIT_STATE_SMOOTHED):
-            self._pubs[t.name] = self.session.declare_publisher(
-                key(self.rig_id, t.name),
-                encoding=json_encoding(t.schema_name),
-                congestion_control=zenoh.CongestionControl.DROP,
-            )
-        self._pubs[HEALTH.name] = self.session.declare_publisher(
-            key(self.rig_id, HEALTH.name, service=SERVICE), encoding=json_encoding(HEALTH.name)
-        )
-        if worker:
-            self._worker.start()
-        streams = (SURFACE.name, DOWNHOLE.name) if self.config.use_downhole else (SURFACE.name,)
-        for topic in streams:
-            self._subs.append(
-                self.session.declare_subscriber(key(self.rig_id, topic), self._callback(topic))
-            )
-        self._token = self.session.liveliness().declare_token(liveliness_key(self.rig_id))
-        self.notifier.ready(f"twin for rig {self.rig_id}")
+    def start(self) -> None:
+        """Declare publishers, subscribers and the token, for ``process_pending`` calls
+        (tests driving the service step by step); ``stop`` after."""
+        self._runtime.start()
+
+    def run(self, stop: threading.Event, ready: Callable[[], None]) -> None:
+        """Serve until ``stop`` is set; ``ready`` is called once the service listens."""
+        self._runtime.run(stop, ready)
 
     def stop(self) -> None:
-        self.notifier.stopping()
-        for s in self._subs:
-            s.undeclare()
-        self._stop.set()
-        with self._cond:
-            self._cond.notify_all()
-        if self._worker.is_alive():
-            self._worker.join(timeout=10)
-        self._publish_health(final=True)
+        self._runtime.stop()
+
+    def declare(self, rt: Runtime) -> None:
+        self._smoother.start(self.estimator.filter.n)
+        for t in (BIT_STATE, BIT_STATE_SMOOTHED):
+            self._pubs[t.name] = rt.publisher(
+                rt.key(t.name), t.schema_name, congestion_control=zenoh.CongestionControl.DROP
+            )
+        streams = (SURFACE.name, DOWNHOLE.name) if self.config.use_downhole else (SURFACE.name,)
+        for topic in streams:
+            rt.payload_subscriber(rt.key(topic), functools.partial(self.receive, topic))
+
+    def close(self) -> None:
         self._smoother.close()
-        if self._token is not None:
-            self._token.undeclare()
-        for p in self._pubs.values():
-            p.undeclare()
 
     # ------------------------------------------------------------ receive side
-
-    def _callback(self, topic: str) -> Callable[[zenoh.Sample], None]:
-        def on_sample(sample: zenoh.Sample) -> None:
-            att = sample.attachment
-            self.receive(topic, sample.payload.to_bytes(), None if att is None else att.to_bytes())
-
-        return on_sample
 
     def receive(self, topic: str, payload: bytes, attachment: bytes | None = None) -> None:
         """One input sample: count its sequence number, decode and validate, enqueue."""
@@ -204,22 +185,25 @@ class TwinService:
         if isinstance(msg, codec.Reject):
             return
         now = time.monotonic()
-        with self._cond:
-            if topic == SURFACE.name:
-                self._last_surface = now
-            q = self._queues[topic]
-            if len(q) == q.maxlen:
-                self.counters["dropped_queue_full"] += 1
-            q.append((msg, now))
-            self._cond.notify()
+        if topic == SURFACE.name:
+            self._last_surface = now
+        self._inbox.put((topic, msg, now))
 
-    def _queued(self) -> int:
-        return sum(len(q) for q in self._queues.values())
+    def pending(self) -> int:
+        return len(self._inbox) + sum(len(q) for q in self._queues.values())
 
-    def _pop(self, limit: int) -> list[tuple[codec.Message, float]]:
-        """Up to ``limit`` queued messages, earliest time stamp first, the order of a log
-        (the filter's reorder window takes up the downhole clock's offset, as offline);
-        the caller holds ``_cond``."""
+    def _take(self, limit: int, wait: bool) -> list[_Queued]:
+        """Up to ``limit`` received messages, earliest time stamp first, the order of a log
+        (the filter's reorder window takes up the downhole clock's offset, as offline)."""
+        waiting = wait and not any(self._queues.values())
+        items = self._inbox.take(waiting)
+        while items:
+            for topic, msg, received in items:
+                q = self._queues[topic]
+                if len(q) == q.maxlen:
+                    self.counters["dropped_queue_full"] += 1
+                q.append((msg, received))
+            items = self._inbox.take(wait=False)
         out = []
         surface, downhole = self._queues[SURFACE.name], self._queues[DOWNHOLE.name]
         while len(out) < limit and (surface or downhole):
@@ -230,42 +214,30 @@ class TwinService:
     def process_pending(self) -> int:
         """Process what is queued, in the calling thread; how many messages."""
         n = 0
-        while True:
-            with self._cond:
-                batch = self._pop(BATCH)
-            if not batch:
-                self._publish_smoothed(self._smoother.collect())
-                return n
+        while batch := self._take(BATCH, wait=False):
             self._process_batch(batch)
             n += len(batch)
+        self._publish_smoothed(self._smoother.collect())
+        return n
 
-    def _process_batch(self, batch: list[tuple[codec.Message, float]]) -> None:
+    def _process_batch(self, batch: list[_Queued]) -> None:
         for msg, received in batch:
             self._lag_s = time.monotonic() - received
             self._process(msg)
 
     # ------------------------------------------------------------ worker
 
-    def _work(self) -> None:
-        next_health = time.monotonic()
-        next_watch = time.monotonic()
-        while not self._stop.is_set():
-            with self._cond:
-                if not self._queued():
-                    self._cond.wait(timeout=0.1)
-                batch = self._pop(BATCH)
-            self._process_batch(batch)
-            # housekeeping once a batch: a backlog is worked off in batches of BATCH
-            now = time.monotonic()
-            self.notifier.watchdog()
-            if now >= next_watch:
-                next_watch = now + WATCH_PERIOD_S
-                self._maybe_reload()
-            self._maybe_stale(now)
-            self._publish_smoothed(self._smoother.collect())
-            if now >= next_health:
-                next_health = now + HEALTH_PERIOD_S
-                self._publish_health()
+    def work(self, wait: bool) -> int:
+        batch = self._take(BATCH, wait)
+        self._process_batch(batch)
+        # housekeeping once a batch: a backlog is worked off in batches of BATCH
+        now = time.monotonic()
+        if now >= self._next_watch:
+            self._next_watch = now + WATCH_PERIOD_S
+            self._maybe_reload()
+        self._maybe_stale(now)
+        self._publish_smoothed(self._smoother.collect())
+        return len(batch)
 
     def _process(self, msg: codec.Message) -> None:
         if self._sensors_pending:
@@ -318,12 +290,9 @@ class TwinService:
     def _maybe_stale(self, now: float) -> None:
         """Publish the last estimate flagged stale while no surface input arrives."""
         last = self.estimator.last
-        if last is None:
+        if last is None or self.pending():  # still working through what arrived: late
             return
-        with self._cond:
-            if self._queued():  # still working through what arrived: late, not stale
-                return
-            age = now - self._last_surface
+        age = now - self._last_surface
         interval = self.estimator.state.surface_interval_s or 0.0
         if age < max(STALE_AFTER_S, STALE_AFTER_PERIODS * interval) or now < self._next_stale:
             return
@@ -404,15 +373,7 @@ class TwinService:
         lat = list(self._latency_s)
         return float(np.percentile(lat, q)) if lat else 0.0
 
-    def _publish_health(self, final: bool = False) -> None:
-        fields = self.health()
-        if final:
-            fields["status"] = "finished"
-        pub = self._pubs.get(HEALTH.name)
-        if pub is not None:
-            pub.put(codec.encode(HEALTH.name, fields))
-
-    def health(self) -> dict[str, object]:
+    def health(self, status: str = "ok") -> dict[str, object]:
         """The health message now: status, counters, lag and input age."""
         with self._lock:
             decoder_counts = {}
@@ -422,11 +383,11 @@ class TwinService:
         counters = Counter(self.counters)
         counters.update(est.counters)
         counters.update(self._seq.counts())
-        counters["notify_errors"] = self.notifier.errors
+        if self._inbox.dropped:
+            counters["dropped_queue_full"] += self._inbox.dropped
         counters["smoother_dropped"] = self._smoother.dropped
         counters["smoother_restarts"] = self._smoother.restarts
         counters["smoother_lost"] = self._smoother.lost
-        counters["queue_len"] = self._queued()
         counters["processing_p99_us"] = int(self.latency_percentile_s(99) * 1e6)
         return health_fields(
             SERVICE,
@@ -436,7 +397,7 @@ class TwinService:
             est.filter.resolves(est.state),
             est.filter.travel_s,
             est.state.surface_interval_s,
-            uptime_s=time.monotonic() - self._started,
+            finished=status == "finished",
             lag_s=self._lag_s,
             input_age_s=time.monotonic() - self._last_surface,
             extra=self._note,

@@ -1,5 +1,4 @@
-"""What every long-lived service shares: systemd notification (the sequence-number
-accounting is the data plane's, ``replay.sequence``).
+"""systemd notification of a long-lived service (run by ``replay.service``).
 
 systemd (``sd_notify(3)``): when ``NOTIFY_SOCKET`` is set, a service sends ``READY=1``
 once it serves, ``WATCHDOG=1`` from its worker loop (so a stuck worker misses the
