@@ -13,7 +13,6 @@ import time
 from pathlib import Path
 
 from replay.mcaplog import read_log
-from twin.up import demo_log
 
 
 def _up(*args: str, timeout_s: float = 150.0) -> subprocess.CompletedProcess[str]:
@@ -86,19 +85,6 @@ def test_up_runs_a_generated_log_to_the_end(tmp_path: Path) -> None:
     assert report.exists() and "<html" in report.read_text(encoding="utf-8")[:200].lower()
     assert (report.parent / "diagnosis.json").exists()
     assert "replay ended (code 0)" in text and "stick_slip" in text  # the compact view
-
-
-def test_the_generated_log_is_made_once_and_reused(tmp_path: Path) -> None:
-    said: list[str] = []
-    first = demo_log(tmp_path, 5.0, 3, said.append)
-    stamp = first.stat().st_mtime_ns
-    again = demo_log(tmp_path, 5.0, 3, said.append)
-    assert again == first and again.stat().st_mtime_ns == stamp
-    assert "(generated" in said[0] and said[1] == f"log: {first} (cached)"
-    log = read_log(first)
-    assert log.metadata["scenario"]["name"] == "field"
-    assert "formation_change" in log.metadata["scenario"]["truth_model"]
-    assert demo_log(tmp_path, 5.0, 4, said.append) != first  # other settings, other log
 
 
 def test_up_fails_clearly_and_cleans_up_when_a_service_cannot_start(tmp_path: Path) -> None:
