@@ -39,7 +39,9 @@ REPLAY_SERVICE = "replay"
 # samples/s a subscriber's CPU per sample falls about 5x). Samples go out late by less
 # than a tick, never early.
 PACING_TICK_S = 0.005
-BATCH = 256  # samples sent in one turn at most, so the runtime's keep-alive goes on
+# A turn sends this many samples or sleeps this long at most, so the keep-alive goes on.
+BATCH = 256
+TURN_MAX_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -251,7 +253,7 @@ class _Player(Worker):
         return self._done
 
     def work(self, wait: bool) -> int:
-        """Publish what is due; wait (a tick at least, never past a stop) for the next."""
+        """Publish what is due, or wait (a tick at least, never past a stop) for the next."""
         assert self._rt is not None and self._meta is not None
         if not self._start:
             self._wait_matching(self._rt)
@@ -265,9 +267,9 @@ class _Player(Worker):
                 due = self._start + (item.log_time_ns + offset - self._t_first) / 1e9 / rate
                 now = time.monotonic()
                 if due > now:
-                    if n == 0 and not self._rt.wait(max(due, self._woke + PACING_TICK_S) - now):
+                    sleep_s = min(max(due, self._woke + PACING_TICK_S) - now, TURN_MAX_S)
+                    if n == 0 and not self._rt.wait(sleep_s):
                         self._woke = time.monotonic()
-                        continue
                     return n
             self._pubs[item.key].put(
                 _shifted(item.data, offset), attachment=encode_seq(self._seq[item.key])

@@ -64,6 +64,7 @@ class Worker:
 
     def declare(self, rt: Runtime) -> None:
         """Declare publishers and subscribers (``rt.publisher``, ``rt.subscriber``)."""
+        raise NotImplementedError
 
     def work(self, wait: bool) -> int:
         """One turn: process a batch of what is queued, how many items; with nothing
@@ -80,8 +81,9 @@ class Worker:
         return False
 
     def health(self, status: str) -> dict[str, object]:
-        """The health message now; ``status`` is ``ok`` or, at the stop, ``finished``."""
-        return {"t_ns": time.time_ns(), "status": status, "counters": {}}
+        """The health message now (a service with ``health_every_s``); ``status`` is ``ok``
+        or, at the stop, ``finished``."""
+        raise NotImplementedError
 
     def close(self) -> None:
         """Release what the worker holds, after its final health."""

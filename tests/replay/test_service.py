@@ -119,20 +119,26 @@ def wait_until(pred: Any, timeout_s: float = 10.0) -> None:
         time.sleep(0.05)
 
 
-def test_token_health_and_a_bad_message_while_running_then_gone(
-    zenoh_router: str, client: zenoh.Session
-) -> None:
-    health: list[dict[str, Any]] = []
+@pytest.fixture
+def health(client: zenoh.Session) -> list[dict[str, Any]]:
+    """The probe's health messages as they arrive."""
+    got: list[dict[str, Any]] = []
     client.declare_subscriber(
-        key(RIG, "health", service=SERVICE),
-        lambda s: health.append(json.loads(s.payload.to_bytes())),
+        key(RIG, "health", service=SERVICE), lambda s: got.append(json.loads(s.payload.to_bytes()))
     )
+    return got
+
+
+def test_token_health_and_a_bad_message_while_running_then_gone(
+    zenoh_router: str, client: zenoh.Session, health: list[dict[str, Any]]
+) -> None:
     pub = client.declare_publisher(key(RIG, SURFACE.name))
     probe = Probe()
     svc = Running(zenoh_router, probe, ServiceSettings(RIG, SERVICE, health_every_s=0.2))
     try:
-        assert alive(client) == [alive_key(RIG, SERVICE)]
+        wait_until(lambda: alive(client) == [alive_key(RIG, SERVICE)])  # via the router
         wait_until(lambda: len(health) >= 3)  # ticks every health_every_s
+        wait_until(lambda: pub.matching_status.matching)
         pub.put(b"{not json")
         pub.put(surface(0))
         pub.put(surface(1))
@@ -151,13 +157,8 @@ def test_token_health_and_a_bad_message_while_running_then_gone(
 
 
 def test_a_stop_works_off_the_queue_within_its_budget_and_counts_the_rest(
-    zenoh_router: str, client: zenoh.Session
+    zenoh_router: str, health: list[dict[str, Any]]
 ) -> None:
-    health: list[dict[str, Any]] = []
-    client.declare_subscriber(
-        key(RIG, "health", service=SERVICE),
-        lambda s: health.append(json.loads(s.payload.to_bytes())),
-    )
     probe = Probe(step_s=0.001)
     settings = ServiceSettings(RIG, SERVICE, health_every_s=0.5, stop_drain_s=0.3)
     svc = Running(zenoh_router, probe, settings)
