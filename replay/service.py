@@ -160,21 +160,17 @@ class Runtime:
         self._next_health = time.monotonic()
         self.notifier.ready(s.ready_status)
 
-    def turn(self, wait: bool = True) -> int:
-        """One turn of the worker, then the keep-alive and, when due, the health."""
-        n = self.worker.work(wait)
-        self.notifier.watchdog()
-        every = self.settings.health_every_s
-        if every is not None and time.monotonic() >= self._next_health:
-            self._publish_health("ok")
-            self._next_health = time.monotonic() + every
-        return n
-
     def serve(self, stop: threading.Event) -> None:
-        """Turns until ``stop`` is set or the worker is finished."""
+        """Turns of the worker, each followed by the keep-alive and, when due, the health,
+        until ``stop`` is set or the worker is finished."""
         self._stop = stop
+        every = self.settings.health_every_s
         while not stop.is_set() and not self.worker.finished:
-            self.turn()
+            self.worker.work(wait=True)
+            self.notifier.watchdog()
+            if every is not None and time.monotonic() >= self._next_health:
+                self._publish_health("ok")
+                self._next_health = time.monotonic() + every
 
     def stop(self) -> None:
         self._stop.set()
