@@ -1,8 +1,10 @@
 """Shared fixtures: ``twin`` services as real subprocesses and a Zenoh router on a random
-free loopback port (multicast scouting off), all killed at teardown."""
+free loopback port (multicast scouting off), all killed at teardown; and the opt-in record
+of the figures an acceptance test measures (``record_result``)."""
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import re
@@ -13,6 +15,8 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -160,3 +164,26 @@ def _run_replay(log: object, rig: str, endpoint: str, *extra: str, timeout_s: fl
 def run_replay() -> Callable[..., str]:
     """``run_replay(log, rig_id, endpoint, *args, timeout_s=60)``: a replay run to its end."""
     return _run_replay
+
+
+# Set by docs/results/make_results.py; unset, ``record_result`` does nothing.
+RESULTS_ENV = "DRILL_TWIN_RESULTS"
+
+
+@pytest.fixture
+def record_result(request: pytest.FixtureRequest) -> Callable[..., None]:
+    """``record_result(name, **figures)``: when ``$DRILL_TWIN_RESULTS`` names a directory,
+    append the figures the test measured (and the test's id) as one row of the JSON list
+    ``<dir>/<name>.json``, the source of the docs' tables of measured figures."""
+    root = os.environ.get(RESULTS_ENV)
+
+    def record(name: str, **figures: Any) -> None:
+        if not root:
+            return
+        path = Path(root) / f"{name}.json"
+        rows = json.loads(path.read_text()) if path.exists() else []
+        rows.append({"test": request.node.name, **figures})
+        # numpy scalars become plain floats
+        path.write_text(json.dumps(rows, indent=1, default=float) + "\n")
+
+    return record

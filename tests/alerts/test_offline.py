@@ -32,7 +32,7 @@ def _kind(records: list[dict], kind: str) -> list[dict]:
     [("aberdeen-onoff", 1), ("aberdeen-onoff", 2), ("aberdeen-lab", 3), ("field", 1), ("field", 2)],
 )
 def test_stick_slip_raise_clear_and_class_against_truth(
-    make_log: MakeLog, scenario: str, seed: int
+    make_log: MakeLog, record_result: Callable[..., None], scenario: str, seed: int
 ) -> None:
     path = make_log(scenario, seed)
     log = read_log(path)
@@ -53,6 +53,17 @@ def test_stick_slip_raise_clear_and_class_against_truth(
             assert rec["t_clear_s"] is None
         assert class_accuracy(rec, truth, SS, end_of_log) >= 0.9
         assert rec["evidence"]["period_s"] == pytest.approx(p, rel=0.25)
+        record_result(
+            "alerts_stick_slip",
+            scenario=scenario,
+            seed=seed,
+            period_s=p,
+            raise_delay_periods=(rec["t_raise_s"] - ep.onset_s) / p,
+            clear_delay_periods=None
+            if rec["t_clear_s"] is None
+            else (rec["t_clear_s"] - ep.end_s) / p,
+            class_accuracy=class_accuracy(rec, truth, SS, end_of_log),
+        )
     # stable stretches, a WOB step, RPM steps and stick-slip on/off: no formation alarm
     assert _kind(result.records, "formation_change") == []
 
@@ -61,7 +72,11 @@ def test_stick_slip_raise_clear_and_class_against_truth(
     ("t_change_s", "mu_scale", "seed"), [(100.0, 1.25, 3), (100.0, 0.8, 4), (105.0, 1.2, 5)]
 )
 def test_formation_change_detected_within_10_s(
-    make_log: MakeLog, t_change_s: float, mu_scale: float, seed: int
+    make_log: MakeLog,
+    record_result: Callable[..., None],
+    t_change_s: float,
+    mu_scale: float,
+    seed: int,
 ) -> None:
     effect = ("formation_change", {"t": t_change_s, "mu_scale": mu_scale})
     path = make_log("aberdeen-onoff", seed, (effect,))
@@ -77,11 +92,20 @@ def test_formation_change_detected_within_10_s(
         assert rec["t_clear_s"] > rec["t_raise_s"]
         assert ev["learnt"]["mu_after"] == pytest.approx(ev["quantities"]["mu_after"], rel=0.05)
     assert len(_kind(result.records, "stick_slip")) == 1  # the schedule's own episode
+    record_result(
+        "alerts_formation_stable",
+        seed=seed,
+        t_change_s=t_change_s,
+        mu_scale=mu_scale,
+        delay_s=rec["t_raise_s"] - t_change_s,
+        mu_change_pct=ev["quantities"]["mu_change_pct"],
+        confidence=ev["confidence"],
+    )
 
 
 @pytest.mark.parametrize(("mu_scale", "seed"), [(1.25, 1), (0.8, 4)])
 def test_formation_change_in_full_stick_slip_detected_within_10_s(
-    make_log: MakeLog, mu_scale: float, seed: int
+    make_log: MakeLog, record_result: Callable[..., None], mu_scale: float, seed: int
 ) -> None:
     # field string in stick-slip from ~12 s to the end; the schedule's WOB step at 200 s
     # (seed 4 once took the first cycles after it for a change), the change at 300 s
@@ -94,6 +118,15 @@ def test_formation_change_in_full_stick_slip_detected_within_10_s(
     assert 300.0 < rec["t_raise_s"] <= 310.0, rec
     assert rec["evidence"]["quantities"]["mu_change_pct"] == pytest.approx(
         (mu_scale - 1) * 100, abs=5
+    )
+    record_result(
+        "alerts_formation_stick_slip",
+        seed=seed,
+        t_change_s=effect[1]["t"],
+        mu_scale=mu_scale,
+        delay_s=rec["t_raise_s"] - effect[1]["t"],
+        mu_change_pct=rec["evidence"]["quantities"]["mu_change_pct"],
+        confidence=rec["evidence"]["confidence"],
     )
 
 

@@ -5,6 +5,8 @@ a log without a hidden effect must yield no suggestion above the noise."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import pytest
 
 from twin.data import model_path
@@ -58,7 +60,9 @@ def diagnose(path, scenario: str, without: str | None) -> SuggestReport:
 
 
 @pytest.mark.parametrize(("scenario", "effect", "seed"), CASES + MORE_SEEDS)
-def test_hidden_effect_is_found(generated, scenario: str, effect: str, seed: int) -> None:
+def test_hidden_effect_is_found(
+    generated, record_result: Callable[..., None], scenario: str, effect: str, seed: int
+) -> None:
     path = generated(scenario, effect, HIDDEN[effect], seed, DURATION_S.get((scenario, effect)))
     report = diagnose(path, scenario, effect)
     names = [s.effect for s in report.suggestions]
@@ -76,6 +80,18 @@ def test_hidden_effect_is_found(generated, scenario: str, effect: str, seed: int
     assert best.reduction_pct >= 50.0, f"{best.channel}: only {best.reduction_pct:.0f} % lower"
     assert best.rmse_after <= 0.5 * best.rmse_before
     assert best.evidence.text
+    record_result(
+        "diagnose_hidden_effects",
+        scenario=scenario,
+        seed=seed,
+        effect=effect,
+        fitted={k: v["value"] for k, v in best.fitted.items()},
+        generating=HIDDEN[effect],
+        channel=best.channel,
+        rmse_before=best.rmse_before,
+        rmse_after=best.rmse_after,
+        reduction_pct=best.reduction_pct,
+    )
 
 
 @pytest.mark.parametrize(
@@ -87,9 +103,20 @@ def test_hidden_effect_is_found(generated, scenario: str, effect: str, seed: int
         pytest.param("aberdeen-lab", 4, marks=pytest.mark.slow),
     ],
 )
-def test_no_hidden_effect_no_suggestion(generated, scenario: str, seed: int) -> None:
+def test_no_hidden_effect_no_suggestion(
+    generated, record_result: Callable[..., None], scenario: str, seed: int
+) -> None:
     report = diagnose(generated(scenario, None, {}, seed), scenario, None)
     assert report.suggestions == [], [
         (s.effect, s.total_reduction_pct, s.z, s.z_input) for s in report.suggestions
     ]
     assert report.rejected, "the candidates were tried"
+    top = max(report.rejected, key=lambda s: s.total_reduction_pct)
+    record_result(
+        "diagnose_no_hidden_effect",
+        scenario=scenario,
+        seed=seed,
+        best_rejected=top.effect,
+        total_reduction_pct=top.total_reduction_pct,
+        z_input=top.z_input,
+    )

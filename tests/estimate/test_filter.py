@@ -7,6 +7,7 @@ import itertools
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -55,7 +56,12 @@ def _consistent(block: dict) -> bool:
     "scenario,model,wob_n", [("field", "field-model1", None), ("puc-lab", "puc-lab-model", 30.0)]
 )
 def test_targets_surface_only_and_fused(
-    tmp_path: Path, scenario: str, model: str, wob_n: float | None, seed: int
+    tmp_path: Path,
+    record_result: Callable[..., None],
+    scenario: str,
+    model: str,
+    wob_n: float | None,
+    seed: int,
 ) -> None:
     path = tmp_path / f"{scenario}-{seed}.mcap"
     generate(GenerateSettings(scenario, duration_s=120.0, seed=seed, surface_hz=50.0), path)
@@ -68,11 +74,19 @@ def test_targets_surface_only_and_fused(
     assert _consistent(rt) and _consistent(sm), (rt, sm)
     fused, _ = _score(path, m, wob_default_n=wob_n)
     assert fused["realtime"]["fused"]["bit_rpm_rmse_pct_of_srpm"] <= 2.0, fused["realtime"]
+    record_result(
+        "estimate_targets",
+        log=scenario,
+        seed=seed,
+        realtime=rt,
+        smoothed=sm,
+        fused=fused["realtime"]["fused"],
+    )
 
 
 @pytest.mark.parametrize("seed", _seeds(1))
 def test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back(
-    tmp_path: Path, seed: int
+    tmp_path: Path, record_result: Callable[..., None], seed: int
 ) -> None:
     # truth with Stribeck velocity weakening (the effect's defaults); the base model lacks it
     path = tmp_path / "stribeck.mcap"
@@ -98,6 +112,15 @@ def test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back(
     rt, sm = fine["realtime"]["all"], fine["smoothed"]["all"]
     assert rt["bit_rpm_rmse_pct_of_srpm"] <= 10.0 and sm["bit_rpm_rmse_pct_of_srpm"] <= 4.0
     assert _consistent(rt) and _consistent(sm), (rt, sm)
+    rows = {"field-model1, 400 m": base, "+ stribeck, 400 m": fixed, "+ stribeck, 260 m": fine}
+    for row, s in rows.items():
+        record_result(
+            "estimate_missing_effect",
+            model=row,
+            seed=seed,
+            realtime=s["realtime"]["all"],
+            smoothed=s["smoothed"]["all"],
+        )
 
 
 def test_fused_with_downhole_and_outages_switch_without_jump(field: Path) -> None:
@@ -177,7 +200,9 @@ def test_divergence_reinitializes_and_reports(field: Path) -> None:
 
 
 @pytest.mark.parametrize("seed", _seeds(2))
-def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path, seed: int) -> None:
+def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(
+    tmp_path: Path, record_result: Callable[..., None], seed: int
+) -> None:
     path = tmp_path / "wits.mcap"
     generate(GenerateSettings("field", duration_s=120.0, seed=seed, surface_hz=1.0), path)
     s, run = _score(path, use_downhole=False)
@@ -187,6 +212,13 @@ def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(tmp_path: Path, s
     # cycle the bit is
     for block in (s["realtime"]["all"], s["smoothed"]["all"]):
         assert _consistent(block), block
+    record_result(
+        "estimate_wits",
+        seed=seed,
+        samples=read_log(path).counts()["surface"],
+        realtime=s["realtime"]["all"],
+        smoothed=s["smoothed"]["all"],
+    )
 
 
 def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:
