@@ -1,0 +1,411 @@
+"""Measure the figures the docs quote and render them as the tables the pages include.
+
+``make results`` runs ``twin modes`` and ``twin map`` on the seed 000 string,
+``twin bench --json`` and the acceptance tests with
+``$DRILL_TWIN_RESULTS`` set (each test appends the figures it measured and accepted, see
+``record_result`` in tests/conftest.py), keeps the JSON files in docs/results/ and writes one
+Markdown table per file beside them. ``--render`` only rewrites the tables from the JSON
+files already there. No figure in the docs is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+# The acceptance tests whose figures the docs quote (the CI seeds; --slow adds the others).
+ACCEPTANCE = (
+    "tests/estimate/test_filter.py::test_targets_surface_only_and_fused",
+    "tests/estimate/test_filter.py::test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back",
+    "tests/estimate/test_filter.py::test_wits_rate_stays_consistent_and_says_it_cannot_resolve",
+    "tests/alerts/test_offline.py::test_stick_slip_raise_clear_and_class_against_truth",
+    "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
+    "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
+    "tests/diagnose/test_hidden_effects.py",
+)
+RIG = "twin/data/rigs/field-5200m.yaml"
+MODELS = ("field-model1", "field-model2")
+STARTS = ("rest", "steady")
+FIELD_SAMPLE = ("120", "244.2e3")  # seed 000 field sample 2: SRPM (rpm), WOB (N)
+# twin bench figures: what each is and, where there is one, its target.
+BENCH = {
+    "sim_realtime_factor": "simulated s per CPU s, 60 s of the seed 000 string (target >= 200)",
+    "sim_realtime_factor_wall": "the same per wall-clock s",
+    "sim_rms_error_vs_reference_pct": "bit speed vs the same scheme at a 20x finer step, % SRPM",
+    "sim_ss_pct": "stick-slip index of the run, last 20 s (%)",
+    "sim_elements": "elements of the string",
+    "sim_dt_s": "step (s)",
+    "sim_cpu_s": "CPU time of the run (s)",
+    "sim_wall_s": "wall time of the run (s)",
+    "rk45_rtol": "rtol at which RK45 on the regularized law matches (or last tried)",
+    "rk45_rms_error_vs_reference_pct": "RK45 error at that rtol, % SRPM",
+    "rk45_cpu_s": "RK45 CPU time (s)",
+    "rk45_wall_s": "RK45 wall time (s)",
+    "rk45_matched_accuracy": "RK45 reached the simulator's accuracy",
+    "sim_speedup_vs_rk45": "RK45 CPU time / simulator CPU time (target >= 20)",
+    "modes_wall_s": "modal analysis, 6 modes (s)",
+    "est_processing_p50_ms": "estimator per message, smoother in its own process, p50 (ms)",
+    "est_processing_p99_ms": "the same, p99 (ms)",
+    "est_realtime_factor": "estimator speed, x real time",
+    "est_inproc_processing_p50_ms": "estimator per message, smoother in process, p50 (ms)",
+    "est_inproc_processing_p99_ms": "the same, p99 (ms)",
+    "est_inproc_realtime_factor": "the same, x real time",
+    "est_speedup_smoother_process": "gain of the smoother process",
+    "est_smoother_dropped": "smoother records dropped or lost",
+    "svc_1x_e2e_p50_over_relay": "twin service / relay, publish to answer at 1x, p50",
+    "svc_1x_e2e_p99_over_relay": "the same, p99",
+    "alerts_messages": "messages stepped (Aberdeen log, stick-slip, +25 % formation change)",
+    "alerts_step_us_mean": "alert step per message, mean (µs)",
+    "alerts_step_us_p99": "the same, p99 (µs)",
+    "alerts_trigger_latency_us_max": "triggering sample to alert, max (µs)",
+    "alerts_ss_period_s": "stick-slip period of the log (s)",
+    "alerts_ss_raise_delay_periods": "stick-slip alert raised after the onset (periods)",
+    "alerts_ss_clear_delay_periods": "cleared after the end (periods)",
+    "alerts_ss_class_accuracy": "share of the active time with the true class",
+    "alerts_formation_delay_s": "formation change alert after the change (s)",
+}
+# The service figures: who answered, at which replay rate, what was measured.
+SERVICES = {
+    "relay": "relay (receive path, no work)",
+    "svc": "twin, surface only",
+    "svc_fused": "twin, surface and downhole",
+}
+SERVICE_FIGURES = {
+    "surface_samples": "surface samples replayed",
+    "answers": "answers received",
+    "dropped": "dropped from the queue",
+    "kept_up": "an answer for every sample, none dropped",
+    "processing_p99_ms": "processing per sample, p99 (ms; target at 1x, surface only: < 5)",
+    "e2e_p50_ms": "publish to answer, p50 (ms)",
+    "e2e_p99_ms": "publish to answer, p99 (ms; target at 1x, surface only: < 20)",
+}
+BENCH.update(
+    {
+        f"{who}_{rate}_{what}": f"{name} at {rate}: {text}"
+        for who, name in SERVICES.items()
+        for rate in ("1x", "20x")
+        for what, text in SERVICE_FIGURES.items()
+    }
+)
+# The bench's figures on three pages: simulator, twin and alert node.
+BENCH_PARTS = {
+    "bench_sim": ("sim_", "rk45_", "modes_"),
+    "bench_twin": ("est_", "svc", "relay_"),
+    "bench_alerts": ("alerts_",),
+}
+
+
+def fmt(value: Any) -> str:
+    """Three significant figures; integers, flags and text as they are."""
+    if value is None:
+        return "–"
+    if isinstance(value, bool) or not isinstance(value, float):
+        return str(value)
+    return f"{value:.3g}"
+
+
+def table(header: Sequence[str], rows: Iterable[Iterable[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    lines += ["| " + " | ".join(fmt(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def rmse_cov(block: dict[str, float]) -> str:
+    """Bit-speed RMSE in % of SRPM with the 2-sigma coverage in brackets."""
+    return f"{fmt(block['bit_rpm_rmse_pct_of_srpm'])} ({block['coverage_2sigma']:.3f})"
+
+
+def params(values: dict[str, float]) -> str:
+    return ", ".join(f"{k} {fmt(float(v))}" for k, v in values.items())
+
+
+def bench_md(part: str) -> Callable[[dict[str, Any]], str]:
+    """The bench figures of one part, the described ones in their order, then any other."""
+    prefixes = BENCH_PARTS[part]
+
+    def render(figures: dict[str, Any]) -> str:
+        mine = {k: v for k, v in figures.items() if k.startswith(prefixes)}
+        rows = [(f"`{k}`", mine[k], BENCH[k]) for k in BENCH if k in mine]
+        rows += [(f"`{k}`", v, "") for k, v in mine.items() if k not in BENCH]
+        return table(("figure", "value", "what"), rows)
+
+    return render
+
+
+def modes_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("boundary", "elements", "frequencies (Hz)"),
+        (
+            (r["boundary"], r["elements"], ", ".join(f"{f:.3g}" for f in r["frequencies_hz"]))
+            for r in rows
+        ),
+    )
+
+
+def maps_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("model", "start", "grid points", "SS < 25 %", "SS < 100 %", "SS at 120 rpm, 244.2 kN"),
+        (
+            (
+                r["model"],
+                r["start"],
+                r["points"],
+                r["below_25"],
+                r["below_100"],
+                f"{r['ss_field_sample_pct']:.0f} %",
+            )
+            for r in rows
+        ),
+    )
+
+
+def estimate_targets_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("log", "seed", "surface-only realtime", "surface-only smoothed", "fused realtime"),
+        (
+            (
+                r["log"],
+                r["seed"],
+                rmse_cov(r["realtime"]),
+                rmse_cov(r["smoothed"]),
+                rmse_cov(r["fused"]),
+            )
+            for r in rows
+        ),
+    )
+
+
+def estimate_missing_effect_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("model, lumping", "seed", "realtime", "smoothed"),
+        ((r["model"], r["seed"], rmse_cov(r["realtime"]), rmse_cov(r["smoothed"])) for r in rows),
+    )
+
+
+def estimate_wits_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("seed", "surface samples", "realtime", "smoothed"),
+        ((r["seed"], r["samples"], rmse_cov(r["realtime"]), rmse_cov(r["smoothed"])) for r in rows),
+    )
+
+
+def alerts_stick_slip_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("log", "seed", "period (s)", "raised after onset", "cleared after end", "class match"),
+        (
+            (
+                r["scenario"],
+                r["seed"],
+                r["period_s"],
+                f"{r['raise_delay_periods']:.2f} periods",
+                "still active at the end"
+                if r["clear_delay_periods"] is None
+                else f"{r['clear_delay_periods']:.2f} periods",
+                f"{100 * r['class_accuracy']:.0f} %",
+            )
+            for r in rows
+        ),
+    )
+
+
+def alerts_formation_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("seed", "change at (s)", "true change", "detected after", "mu change", "confidence"),
+        (
+            (
+                r["seed"],
+                r["t_change_s"],
+                f"{100 * (r['mu_scale'] - 1):+.0f} %",
+                f"{r['delay_s']:.1f} s",
+                f"{r['mu_change_pct']:+.1f} %",
+                f"{r['confidence']:.3f}",
+            )
+            for r in rows
+        ),
+    )
+
+
+def diagnose_hidden_effects_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("log", "seed", "hidden effect", "fitted", "generating", "channel", "validation RMSE"),
+        (
+            (
+                r["scenario"],
+                r["seed"],
+                r["effect"],
+                params(r["fitted"]),
+                params(r["generating"]),
+                f"`{r['channel']}`",
+                f"{fmt(r['rmse_before'])} -> {fmt(r['rmse_after'])} "
+                f"({r['reduction_pct']:.0f} % lower)",
+            )
+            for r in rows
+        ),
+    )
+
+
+def diagnose_no_hidden_effect_md(rows: list[dict[str, Any]]) -> str:
+    return table(
+        ("log", "seed", "best rejected candidate", "its total reduction", "z against input noise"),
+        (
+            (
+                r["scenario"],
+                r["seed"],
+                r["best_rejected"],
+                f"{r['total_reduction_pct']:.1f} %",
+                f"{r['z_input']:.1f}",
+            )
+            for r in rows
+        ),
+    )
+
+
+# table (``<name>.md``) -> (the JSON file it is made of, how)
+RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
+    "modes": ("modes", modes_md),
+    "maps": ("maps", maps_md),
+    **{part: ("bench", bench_md(part)) for part in BENCH_PARTS},
+    "estimate_targets": ("estimate_targets", estimate_targets_md),
+    "estimate_missing_effect": ("estimate_missing_effect", estimate_missing_effect_md),
+    "estimate_wits": ("estimate_wits", estimate_wits_md),
+    "alerts_stick_slip": ("alerts_stick_slip", alerts_stick_slip_md),
+    "alerts_formation_stable": ("alerts_formation_stable", alerts_formation_md),
+    "alerts_formation_stick_slip": ("alerts_formation_stick_slip", alerts_formation_md),
+    "diagnose_hidden_effects": ("diagnose_hidden_effects", diagnose_hidden_effects_md),
+    "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", diagnose_no_hidden_effect_md),
+}
+
+
+def stamp() -> dict[str, Any]:
+    """Where and when the figures were measured: they depend on the machine and its load."""
+    commit = subprocess.run(
+        ["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    return {
+        "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
+        "commit": commit,
+        "cpus": os.cpu_count(),
+        "load_1min": os.getloadavg()[0],  # other work on the machine slows the timings
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
+
+
+def keep(name: str, text: str, started: dict[str, Any]) -> None:
+    """Write ``<name>.json`` and note in provenance.json where and when (``started``, the
+    stamp taken as its measurement began) it was measured."""
+    (HERE / f"{name}.json").write_text(text)
+    path = HERE / "provenance.json"
+    known = json.loads(path.read_text()) if path.exists() else {}
+    path.write_text(json.dumps({**known, name: started}, indent=1, sort_keys=True) + "\n")
+
+
+def twin(*args: str) -> str:
+    """Run a ``twin`` command of this tree and return what it printed."""
+    return subprocess.run(
+        [sys.executable, "-m", "twin", *args], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout
+
+
+def ss_map(model: str, start: str, out: Path, *grid: str) -> list[list[float]]:
+    """``twin map`` of the seed 000 string under ``model``: SS % per (WOB, SRPM) point."""
+    model_yaml = f"twin/data/models/{model}.yaml"
+    twin("map", RIG, "--model", model_yaml, "--start", start, *grid, "--out", str(out))
+    return json.loads(out.read_text())["ss_pct"]
+
+
+def measure_analysis() -> None:
+    """Natural frequencies and the stability maps of the seed 000 string (``twin map``'s
+    default grid), and the index at the field sample, which is not on that grid."""
+    started = stamp()
+    modes = [
+        json.loads(twin("modes", RIG, "--boundary", b, "--json")) for b in ("free", "top_fixed")
+    ]
+    keep("modes", json.dumps(modes, indent=1), started)
+    maps = []
+    srpm, wob = FIELD_SAMPLE
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "map.json"
+        for model, start in ((m, s) for m in MODELS for s in STARTS):
+            ss = [v for row in ss_map(model, start, out) for v in row]
+            ((at_sample,),) = ss_map(model, start, out, "--srpm", srpm, "--wob", wob)
+            maps.append(
+                {
+                    "model": model,
+                    "start": start,
+                    "points": len(ss),
+                    "below_25": sum(v < 25 for v in ss),
+                    "below_100": sum(v < 100 for v in ss),
+                    "ss_field_sample_pct": at_sample,
+                }
+            )
+    keep("maps", json.dumps(maps, indent=1), started)
+
+
+def measure_bench() -> None:
+    started = stamp()
+    keep("bench", twin("bench", "--json"), started)
+
+
+def measure_tests(slow: bool) -> None:
+    started = stamp()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "DRILL_TWIN_RESULTS": tmp}
+        marks = [] if slow else ["-m", "not slow"]
+        subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", *marks, *ACCEPTANCE],
+            cwd=ROOT,
+            env=env,
+            check=True,
+        )
+        for path in Path(tmp).glob("*.json"):
+            keep(path.stem, path.read_text(), started)
+
+
+def render() -> None:
+    stamps = json.loads((HERE / "provenance.json").read_text())
+    for name, (source, render_one) in RENDER.items():
+        src = HERE / f"{source}.json"
+        if not src.exists():
+            continue
+        s = stamps[source]
+        note = (
+            f"*Measured by `make results` on {s['date_utc']} UTC at commit `{s['commit']}`, "
+            f"{s['cpus']} CPUs ({s['machine']}), load average {s['load_1min']:.1f} at the "
+            f"start, Python {s['python']}.*"
+        )
+        text = render_one(json.loads(src.read_text()))
+        (HERE / f"{name}.md").write_text(f"{text}\n\n{note}\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--render", action="store_true", help="only rewrite the tables")
+    ap.add_argument("--no-analysis", action="store_true", help="leave modes and maps out")
+    ap.add_argument("--no-bench", action="store_true", help="leave the bench out")
+    ap.add_argument("--no-tests", action="store_true", help="leave the acceptance tests out")
+    ap.add_argument("--slow", action="store_true", help="the acceptance tests' extra seeds too")
+    args = ap.parse_args()
+    if not args.render:
+        if not args.no_analysis:
+            measure_analysis()
+        if not args.no_bench:
+            measure_bench()
+        if not args.no_tests:
+            measure_tests(args.slow)
+    render()
+
+
+if __name__ == "__main__":
+    main()
