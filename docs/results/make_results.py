@@ -358,19 +358,19 @@ def measure_bench() -> None:
     keep("bench", twin("bench", "--json"), started)
 
 
-def measure_tests(slow: bool) -> None:
+def measure_tests(slow: bool) -> int:
+    """Run the acceptance tests with the record on; return pytest's exit code."""
     started = stamp()
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "DRILL_TWIN_RESULTS": tmp}
         marks = [] if slow else ["-m", "not slow"]
-        subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", *marks, *ACCEPTANCE],
-            cwd=ROOT,
-            env=env,
-            check=True,
+        done = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", *marks, *ACCEPTANCE], cwd=ROOT, env=env
         )
+        # a test records only once its assertions passed: keep what the others measured
         for path in Path(tmp).glob("*.json"):
             keep(path.stem, path.read_text(), started)
+    return done.returncode
 
 
 def render() -> None:
@@ -397,14 +397,17 @@ def main() -> None:
     ap.add_argument("--no-tests", action="store_true", help="leave the acceptance tests out")
     ap.add_argument("--slow", action="store_true", help="the acceptance tests' extra seeds too")
     args = ap.parse_args()
+    tests_code = 0
     if not args.render:
         if not args.no_analysis:
             measure_analysis()
         if not args.no_bench:
             measure_bench()
         if not args.no_tests:
-            measure_tests(args.slow)
+            tests_code = measure_tests(args.slow)
     render()
+    if tests_code:
+        raise SystemExit(f"acceptance tests failed (pytest exit code {tests_code})")
 
 
 if __name__ == "__main__":
