@@ -143,147 +143,132 @@ def bench_md(part: str) -> Callable[[dict[str, Any]], str]:
     return render
 
 
-def modes_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("boundary", "elements", "frequencies (Hz)"),
+# A table's columns: header and how a row's cell is made from a JSON row.
+Row = dict[str, Any]
+Columns = Sequence[tuple[str, Callable[[Row], Any]]]
+
+
+def field(name: str) -> Callable[[Row], Any]:
+    return lambda r: r[name]
+
+
+def rows_md(columns: Columns) -> Callable[[list[Row]], str]:
+    """A renderer of JSON rows into a table with these columns."""
+    return lambda rows: table(
+        [h for h, _ in columns], ([cell(r) for _, cell in columns] for r in rows)
+    )
+
+
+def periods(value: float | None, none: str) -> str:
+    return none if value is None else f"{value:.2f} periods"
+
+
+MODES = rows_md(
+    [
+        ("boundary", field("boundary")),
+        ("elements", field("elements")),
+        ("frequencies (Hz)", lambda r: ", ".join(f"{f:.3g}" for f in r["frequencies_hz"])),
+    ]
+)
+MAPS = rows_md(
+    [
+        ("model", field("model")),
+        ("start", field("start")),
+        ("grid points", field("points")),
+        ("SS < 25 %", field("below_25")),
+        ("SS < 100 %", field("below_100")),
+        ("SS at 120 rpm, 244.2 kN", lambda r: f"{r['ss_field_sample_pct']:.0f} %"),
+    ]
+)
+ESTIMATE_TARGETS = rows_md(
+    [
+        ("log", field("log")),
+        ("seed", field("seed")),
+        ("surface-only realtime", lambda r: rmse_cov(r["realtime"])),
+        ("surface-only smoothed", lambda r: rmse_cov(r["smoothed"])),
+        ("fused realtime", lambda r: rmse_cov(r["fused"])),
+    ]
+)
+ESTIMATE_MISSING_EFFECT = rows_md(
+    [
+        ("model, lumping", field("model")),
+        ("seed", field("seed")),
+        ("realtime", lambda r: rmse_cov(r["realtime"])),
+        ("smoothed", lambda r: rmse_cov(r["smoothed"])),
+    ]
+)
+ESTIMATE_WITS = rows_md(
+    [
+        ("seed", field("seed")),
+        ("surface samples", field("samples")),
+        ("realtime", lambda r: rmse_cov(r["realtime"])),
+        ("smoothed", lambda r: rmse_cov(r["smoothed"])),
+    ]
+)
+ALERTS_STICK_SLIP = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("period (s)", field("period_s")),
+        ("raised after onset", lambda r: periods(r["raise_delay_periods"], "–")),
         (
-            (r["boundary"], r["elements"], ", ".join(f"{f:.3g}" for f in r["frequencies_hz"]))
-            for r in rows
+            "cleared after end",
+            lambda r: periods(r["clear_delay_periods"], "still active at the end"),
         ),
-    )
-
-
-def maps_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("model", "start", "grid points", "SS < 25 %", "SS < 100 %", "SS at 120 rpm, 244.2 kN"),
+        ("class match", lambda r: f"{100 * r['class_accuracy']:.0f} %"),
+    ]
+)
+ALERTS_FORMATION = rows_md(
+    [
+        ("seed", field("seed")),
+        ("change at (s)", field("t_change_s")),
+        ("true change", lambda r: f"{100 * (r['mu_scale'] - 1):+.0f} %"),
+        ("detected after", lambda r: f"{r['delay_s']:.1f} s"),
+        ("mu change", lambda r: f"{r['mu_change_pct']:+.1f} %"),
+        ("confidence", lambda r: f"{r['confidence']:.3f}"),
+    ]
+)
+DIAGNOSE_HIDDEN_EFFECTS = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("hidden effect", field("effect")),
+        ("fitted", lambda r: params(r["fitted"])),
+        ("generating", lambda r: params(r["generating"])),
+        ("channel", lambda r: f"`{r['channel']}`"),
         (
-            (
-                r["model"],
-                r["start"],
-                r["points"],
-                r["below_25"],
-                r["below_100"],
-                f"{r['ss_field_sample_pct']:.0f} %",
-            )
-            for r in rows
-        ),
-    )
-
-
-def estimate_targets_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("log", "seed", "surface-only realtime", "surface-only smoothed", "fused realtime"),
-        (
-            (
-                r["log"],
-                r["seed"],
-                rmse_cov(r["realtime"]),
-                rmse_cov(r["smoothed"]),
-                rmse_cov(r["fused"]),
-            )
-            for r in rows
-        ),
-    )
-
-
-def estimate_missing_effect_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("model, lumping", "seed", "realtime", "smoothed"),
-        ((r["model"], r["seed"], rmse_cov(r["realtime"]), rmse_cov(r["smoothed"])) for r in rows),
-    )
-
-
-def estimate_wits_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("seed", "surface samples", "realtime", "smoothed"),
-        ((r["seed"], r["samples"], rmse_cov(r["realtime"]), rmse_cov(r["smoothed"])) for r in rows),
-    )
-
-
-def alerts_stick_slip_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("log", "seed", "period (s)", "raised after onset", "cleared after end", "class match"),
-        (
-            (
-                r["scenario"],
-                r["seed"],
-                r["period_s"],
-                f"{r['raise_delay_periods']:.2f} periods",
-                "still active at the end"
-                if r["clear_delay_periods"] is None
-                else f"{r['clear_delay_periods']:.2f} periods",
-                f"{100 * r['class_accuracy']:.0f} %",
-            )
-            for r in rows
-        ),
-    )
-
-
-def alerts_formation_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("seed", "change at (s)", "true change", "detected after", "mu change", "confidence"),
-        (
-            (
-                r["seed"],
-                r["t_change_s"],
-                f"{100 * (r['mu_scale'] - 1):+.0f} %",
-                f"{r['delay_s']:.1f} s",
-                f"{r['mu_change_pct']:+.1f} %",
-                f"{r['confidence']:.3f}",
-            )
-            for r in rows
-        ),
-    )
-
-
-def diagnose_hidden_effects_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("log", "seed", "hidden effect", "fitted", "generating", "channel", "validation RMSE"),
-        (
-            (
-                r["scenario"],
-                r["seed"],
-                r["effect"],
-                params(r["fitted"]),
-                params(r["generating"]),
-                f"`{r['channel']}`",
+            "validation RMSE",
+            lambda r: (
                 f"{fmt(r['rmse_before'])} -> {fmt(r['rmse_after'])} "
-                f"({r['reduction_pct']:.0f} % lower)",
-            )
-            for r in rows
+                f"({r['reduction_pct']:.0f} % lower)"
+            ),
         ),
-    )
-
-
-def diagnose_no_hidden_effect_md(rows: list[dict[str, Any]]) -> str:
-    return table(
-        ("log", "seed", "best rejected candidate", "its total reduction", "z against input noise"),
-        (
-            (
-                r["scenario"],
-                r["seed"],
-                r["best_rejected"],
-                f"{r['total_reduction_pct']:.1f} %",
-                f"{r['z_input']:.1f}",
-            )
-            for r in rows
-        ),
-    )
+    ]
+)
+DIAGNOSE_NO_HIDDEN_EFFECT = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("best rejected candidate", field("best_rejected")),
+        ("its total reduction", lambda r: f"{r['total_reduction_pct']:.1f} %"),
+        ("z against input noise", lambda r: f"{r['z_input']:.1f}"),
+    ]
+)
 
 
 # table (``<name>.md``) -> (the JSON file it is made of, how)
 RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
-    "modes": ("modes", modes_md),
-    "maps": ("maps", maps_md),
+    "modes": ("modes", MODES),
+    "maps": ("maps", MAPS),
     **{part: ("bench", bench_md(part)) for part in BENCH_PARTS},
-    "estimate_targets": ("estimate_targets", estimate_targets_md),
-    "estimate_missing_effect": ("estimate_missing_effect", estimate_missing_effect_md),
-    "estimate_wits": ("estimate_wits", estimate_wits_md),
-    "alerts_stick_slip": ("alerts_stick_slip", alerts_stick_slip_md),
-    "alerts_formation_stable": ("alerts_formation_stable", alerts_formation_md),
-    "alerts_formation_stick_slip": ("alerts_formation_stick_slip", alerts_formation_md),
-    "diagnose_hidden_effects": ("diagnose_hidden_effects", diagnose_hidden_effects_md),
-    "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", diagnose_no_hidden_effect_md),
+    "estimate_targets": ("estimate_targets", ESTIMATE_TARGETS),
+    "estimate_missing_effect": ("estimate_missing_effect", ESTIMATE_MISSING_EFFECT),
+    "estimate_wits": ("estimate_wits", ESTIMATE_WITS),
+    "alerts_stick_slip": ("alerts_stick_slip", ALERTS_STICK_SLIP),
+    "alerts_formation_stable": ("alerts_formation_stable", ALERTS_FORMATION),
+    "alerts_formation_stick_slip": ("alerts_formation_stick_slip", ALERTS_FORMATION),
+    "diagnose_hidden_effects": ("diagnose_hidden_effects", DIAGNOSE_HIDDEN_EFFECTS),
+    "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
 }
 
 
