@@ -40,11 +40,12 @@ STARTS = ("rest", "steady")
 FIELD_SAMPLE = ("120", "244.2e3")  # seed 000 field sample 2: SRPM (rpm), WOB (N)
 # twin bench figures: what each is and, where there is one, its target.
 BENCH = {
-    "sim_realtime_factor": "simulated s per CPU s, 60 s of the seed 000 string (target >= 200)",
+    "sim_realtime_factor": "simulated s per CPU s, 60 s of the seed 000 string",
     "sim_realtime_factor_wall": "the same per wall-clock s",
     "sim_rms_error_vs_reference_pct": "bit speed vs the same scheme at a 20x finer step, % SRPM",
     "sim_ss_pct": "stick-slip index of the run, last 20 s (%)",
     "sim_elements": "elements of the string",
+    "sim_duration_s": "simulated time (s)",
     "sim_dt_s": "step (s)",
     "sim_cpu_s": "CPU time of the run (s)",
     "sim_wall_s": "wall time of the run (s)",
@@ -53,8 +54,10 @@ BENCH = {
     "rk45_cpu_s": "RK45 CPU time (s)",
     "rk45_wall_s": "RK45 wall time (s)",
     "rk45_matched_accuracy": "RK45 reached the simulator's accuracy",
-    "sim_speedup_vs_rk45": "RK45 CPU time / simulator CPU time (target >= 20)",
+    "sim_speedup_vs_rk45": "RK45 CPU time / simulator CPU time",
     "modes_wall_s": "modal analysis, 6 modes (s)",
+    "modes_elements": "elements of the string it analyses",
+    "est_messages": "surface and downhole messages of the log",
     "est_processing_p50_ms": "estimator per message, smoother in its own process, p50 (ms)",
     "est_processing_p99_ms": "the same, p99 (ms)",
     "est_realtime_factor": "estimator speed, x real time",
@@ -86,9 +89,9 @@ SERVICE_FIGURES = {
     "answers": "answers received",
     "dropped": "dropped from the queue",
     "kept_up": "an answer for every sample, none dropped",
-    "processing_p99_ms": "processing per sample, p99 (ms; target at 1x, surface only: < 5)",
+    "processing_p99_ms": "processing per sample, p99 (ms)",
     "e2e_p50_ms": "publish to answer, p50 (ms)",
-    "e2e_p99_ms": "publish to answer, p99 (ms; target at 1x, surface only: < 20)",
+    "e2e_p99_ms": "publish to answer, p99 (ms)",
 }
 BENCH.update(
     {
@@ -98,6 +101,15 @@ BENCH.update(
         for what, text in SERVICE_FIGURES.items()
     }
 )
+# The speed targets (they live here, not in unit tests)
+TARGETS = {
+    "sim_realtime_factor": ">= 200",
+    "sim_speedup_vs_rk45": ">= 20",
+    "svc_1x_processing_p99_ms": "< 5",
+    "svc_1x_e2e_p99_ms": "< 20",
+    "svc_20x_kept_up": "True",
+    "svc_fused_20x_kept_up": "True",
+}
 # The bench's figures on three pages: simulator, twin and alert node.
 BENCH_PARTS = {
     "bench_sim": ("sim_", "rk45_", "modes_"),
@@ -136,9 +148,9 @@ def bench_md(part: str) -> Callable[[dict[str, Any]], str]:
 
     def render(figures: dict[str, Any]) -> str:
         mine = {k: v for k, v in figures.items() if k.startswith(prefixes)}
-        rows = [(f"`{k}`", mine[k], BENCH[k]) for k in BENCH if k in mine]
-        rows += [(f"`{k}`", v, "") for k, v in mine.items() if k not in BENCH]
-        return table(("figure", "value", "what"), rows)
+        named = [k for k in BENCH if k in mine] + [k for k in mine if k not in BENCH]
+        rows = ((f"`{k}`", mine[k], TARGETS.get(k, ""), BENCH.get(k, "")) for k in named)
+        return table(("figure", "value", "target", "what"), rows)
 
     return render
 
