@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 OUT ?= out
 
-.PHONY: demo test test-all lint bench clean system-deps
+.PHONY: demo test test-all lint docs results bench clean system-deps
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -32,16 +32,26 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# The docs site (mkdocs.yml, docs/), built strictly: a broken link or include fails.
+SITE ?= site
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict --site-dir $(SITE)
+
 # CI and `make test` leave out the extra-seed acceptance runs marked slow; `make test-all`
 # runs them too.
-test: system-deps lint
+test: system-deps lint docs
 	$(VENV)/bin/pytest -q -m "not slow"
 
-test-all: system-deps lint
+test-all: system-deps lint docs
 	$(VENV)/bin/pytest -q
+
+# The figures the docs quote, measured again: modes and maps, the bench and the acceptance
+# tests (each of the last two takes minutes), written to docs/results/ with their tables.
+results: $(STAMP)
+	$(PY) docs/results/make_results.py
 
 bench: $(STAMP)
 	$(VENV)/bin/twin bench --json
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OUT) $(SITE) .pytest_cache .ruff_cache
