@@ -1,0 +1,411 @@
+"""Measure the figures the docs quote and render them as the tables the pages include.
+
+``make results`` runs ``twin modes`` and ``twin map`` on the seed 000 string,
+``twin bench --json`` and the acceptance tests with
+``$DRILL_TWIN_RESULTS`` set (each test appends the figures it measured and accepted, see
+``record_result`` in tests/conftest.py), keeps the JSON files in docs/results/ and writes one
+Markdown table per file beside them. ``--render`` only rewrites the tables from the JSON
+files already there. No figure in the docs is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+# The acceptance tests whose figures the docs quote (the CI seeds; --slow adds the others).
+ACCEPTANCE = (
+    "tests/estimate/test_filter.py::test_targets_surface_only_and_fused",
+    "tests/estimate/test_filter.py::test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back",
+    "tests/estimate/test_filter.py::test_wits_rate_stays_consistent_and_says_it_cannot_resolve",
+    "tests/alerts/test_offline.py::test_stick_slip_raise_clear_and_class_against_truth",
+    "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
+    "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
+    "tests/diagnose/test_hidden_effects.py",
+)
+RIG = "twin/data/rigs/field-5200m.yaml"
+MODELS = ("field-model1", "field-model2")
+STARTS = ("rest", "steady")
+FIELD_SAMPLE = ("120", "244.2e3")  # seed 000 field sample 2: SRPM (rpm), WOB (N)
+# twin bench figures: what each is and, where there is one, its target.
+BENCH = {
+    "sim_realtime_factor": "simulated s per CPU s, 60 s of the seed 000 string",
+    "sim_realtime_factor_wall": "the same per wall-clock s",
+    "sim_rms_error_vs_reference_pct": "bit speed vs the same scheme at a 20x finer step, % SRPM",
+    "sim_ss_pct": "stick-slip index of the run, last 20 s (%)",
+    "sim_elements": "elements of the string",
+    "sim_duration_s": "simulated time (s)",
+    "sim_dt_s": "step (s)",
+    "sim_cpu_s": "CPU time of the run (s)",
+    "sim_wall_s": "wall time of the run (s)",
+    "rk45_rtol": "rtol at which RK45 on the regularized law matches (or last tried)",
+    "rk45_rms_error_vs_reference_pct": "RK45 error at that rtol, % SRPM",
+    "rk45_cpu_s": "RK45 CPU time (s)",
+    "rk45_wall_s": "RK45 wall time (s)",
+    "rk45_matched_accuracy": "RK45 reached the simulator's accuracy",
+    "sim_speedup_vs_rk45": "RK45 CPU time / simulator CPU time",
+    "modes_wall_s": "modal analysis, 6 modes (s)",
+    "modes_elements": "elements of the string it analyses",
+    "est_messages": "surface and downhole messages of the log",
+    "est_processing_p50_ms": "estimator per message, smoother in its own process, p50 (ms)",
+    "est_processing_p99_ms": "the same, p99 (ms)",
+    "est_realtime_factor": "estimator speed, x real time",
+    "est_inproc_processing_p50_ms": "estimator per message, smoother in process, p50 (ms)",
+    "est_inproc_processing_p99_ms": "the same, p99 (ms)",
+    "est_inproc_realtime_factor": "the same, x real time",
+    "est_speedup_smoother_process": "gain of the smoother process",
+    "est_smoother_dropped": "smoother records dropped or lost",
+    "svc_1x_e2e_p50_over_relay": "twin service / relay, publish to answer at 1x, p50",
+    "svc_1x_e2e_p99_over_relay": "the same, p99",
+    "alerts_messages": "messages stepped (Aberdeen log, stick-slip, +25 % formation change)",
+    "alerts_step_us_mean": "alert step per message, mean (µs)",
+    "alerts_step_us_p99": "the same, p99 (µs)",
+    "alerts_trigger_latency_us_max": "triggering sample to alert, max (µs)",
+    "alerts_ss_period_s": "stick-slip period of the log (s)",
+    "alerts_ss_raise_delay_periods": "stick-slip alert raised after the onset (periods)",
+    "alerts_ss_clear_delay_periods": "cleared after the end (periods)",
+    "alerts_ss_class_accuracy": "share of the active time with the true class",
+    "alerts_formation_delay_s": "formation change alert after the change (s)",
+}
+# The service figures: who answered, at which replay rate, what was measured.
+SERVICES = {
+    "relay": "relay (receive path, no work)",
+    "svc": "twin, surface only",
+    "svc_fused": "twin, surface and downhole",
+}
+SERVICE_FIGURES = {
+    "surface_samples": "surface samples replayed",
+    "answers": "answers received",
+    "dropped": "dropped from the queue",
+    "kept_up": "an answer for every sample, none dropped",
+    "processing_p99_ms": "processing per sample, p99 (ms)",
+    "e2e_p50_ms": "publish to answer, p50 (ms)",
+    "e2e_p99_ms": "publish to answer, p99 (ms)",
+}
+BENCH.update(
+    {
+        f"{who}_{rate}_{what}": f"{name} at {rate}: {text}"
+        for who, name in SERVICES.items()
+        for rate in ("1x", "20x")
+        for what, text in SERVICE_FIGURES.items()
+    }
+)
+# The speed targets (they live here, not in unit tests)
+TARGETS = {
+    "sim_realtime_factor": ">= 200",
+    "sim_speedup_vs_rk45": ">= 20",
+    "svc_1x_processing_p99_ms": "< 5",
+    "svc_1x_e2e_p99_ms": "< 20",
+    "svc_20x_kept_up": "True",
+    "svc_fused_20x_kept_up": "True",
+}
+# The bench's figures on three pages: simulator, twin and alert node.
+BENCH_PARTS = {
+    "bench_sim": ("sim_", "rk45_", "modes_"),
+    "bench_twin": ("est_", "svc", "relay_"),
+    "bench_alerts": ("alerts_",),
+}
+
+
+def fmt(value: Any) -> str:
+    """Three significant figures; integers, flags and text as they are."""
+    if value is None:
+        return "–"
+    if isinstance(value, bool) or not isinstance(value, float):
+        return str(value)
+    return f"{value:.3g}"
+
+
+def table(header: Sequence[str], rows: Iterable[Iterable[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    lines += ["| " + " | ".join(fmt(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def rmse_cov(block: dict[str, float]) -> str:
+    """Bit-speed RMSE in % of SRPM with the 2-sigma coverage in brackets."""
+    return f"{fmt(block['bit_rpm_rmse_pct_of_srpm'])} ({block['coverage_2sigma']:.3f})"
+
+
+def params(values: dict[str, float]) -> str:
+    return ", ".join(f"{k} {fmt(float(v))}" for k, v in values.items())
+
+
+def bench_md(part: str) -> Callable[[dict[str, Any]], str]:
+    """The bench figures of one part, the described ones in their order, then any other."""
+    prefixes = BENCH_PARTS[part]
+
+    def render(figures: dict[str, Any]) -> str:
+        mine = {k: v for k, v in figures.items() if k.startswith(prefixes)}
+        named = [k for k in BENCH if k in mine] + [k for k in mine if k not in BENCH]
+        rows = ((f"`{k}`", mine[k], TARGETS.get(k, ""), BENCH.get(k, "")) for k in named)
+        return table(("figure", "value", "target", "what"), rows)
+
+    return render
+
+
+# A table's columns: header and how a row's cell is made from a JSON row.
+Row = dict[str, Any]
+Columns = Sequence[tuple[str, Callable[[Row], Any]]]
+
+
+def field(name: str) -> Callable[[Row], Any]:
+    return lambda r: r[name]
+
+
+def rows_md(columns: Columns) -> Callable[[list[Row]], str]:
+    """A renderer of JSON rows into a table with these columns."""
+    return lambda rows: table(
+        [h for h, _ in columns], ([cell(r) for _, cell in columns] for r in rows)
+    )
+
+
+def periods(value: float | None, none: str) -> str:
+    return none if value is None else f"{value:.2f} periods"
+
+
+MODES = rows_md(
+    [
+        ("boundary", field("boundary")),
+        ("elements", field("elements")),
+        ("frequencies (Hz)", lambda r: ", ".join(f"{f:.3g}" for f in r["frequencies_hz"])),
+    ]
+)
+MAPS = rows_md(
+    [
+        ("model", field("model")),
+        ("start", field("start")),
+        ("grid points", field("points")),
+        ("SS < 25 %", field("below_25")),
+        ("SS < 100 %", field("below_100")),
+        ("SS at 120 rpm, 244.2 kN", lambda r: f"{r['ss_field_sample_pct']:.0f} %"),
+    ]
+)
+ESTIMATE_TARGETS = rows_md(
+    [
+        ("log", field("log")),
+        ("seed", field("seed")),
+        ("surface-only realtime", lambda r: rmse_cov(r["realtime"])),
+        ("surface-only smoothed", lambda r: rmse_cov(r["smoothed"])),
+        ("fused realtime", lambda r: rmse_cov(r["fused"])),
+    ]
+)
+ESTIMATE_MISSING_EFFECT = rows_md(
+    [
+        ("model, lumping", field("model")),
+        ("seed", field("seed")),
+        ("realtime", lambda r: rmse_cov(r["realtime"])),
+        ("smoothed", lambda r: rmse_cov(r["smoothed"])),
+    ]
+)
+ESTIMATE_WITS = rows_md(
+    [
+        ("seed", field("seed")),
+        ("surface samples", field("samples")),
+        ("realtime", lambda r: rmse_cov(r["realtime"])),
+        ("smoothed", lambda r: rmse_cov(r["smoothed"])),
+    ]
+)
+ALERTS_STICK_SLIP = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("period (s)", field("period_s")),
+        ("raised after onset", lambda r: periods(r["raise_delay_periods"], "–")),
+        (
+            "cleared after end",
+            lambda r: periods(r["clear_delay_periods"], "still active at the end"),
+        ),
+        ("class match", lambda r: f"{100 * r['class_accuracy']:.0f} %"),
+    ]
+)
+ALERTS_FORMATION = rows_md(
+    [
+        ("seed", field("seed")),
+        ("change at (s)", field("t_change_s")),
+        ("true change", lambda r: f"{100 * (r['mu_scale'] - 1):+.0f} %"),
+        ("detected after", lambda r: f"{r['delay_s']:.1f} s"),
+        ("mu change", lambda r: f"{r['mu_change_pct']:+.1f} %"),
+        ("confidence", lambda r: f"{r['confidence']:.3f}"),
+    ]
+)
+DIAGNOSE_HIDDEN_EFFECTS = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("hidden effect", field("effect")),
+        ("fitted", lambda r: params(r["fitted"])),
+        ("generating", lambda r: params(r["generating"])),
+        ("channel", lambda r: f"`{r['channel']}`"),
+        (
+            "validation RMSE",
+            lambda r: (
+                f"{fmt(r['rmse_before'])} -> {fmt(r['rmse_after'])} "
+                f"({r['reduction_pct']:.0f} % lower)"
+            ),
+        ),
+    ]
+)
+DIAGNOSE_NO_HIDDEN_EFFECT = rows_md(
+    [
+        ("log", field("scenario")),
+        ("seed", field("seed")),
+        ("best rejected candidate", field("best_rejected")),
+        ("its total reduction", lambda r: f"{r['total_reduction_pct']:.1f} %"),
+        ("z against input noise", lambda r: f"{r['z_input']:.1f}"),
+    ]
+)
+
+
+# table (``<name>.md``) -> (the JSON file it is made of, how)
+RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
+    "modes": ("modes", MODES),
+    "maps": ("maps", MAPS),
+    **{part: ("bench", bench_md(part)) for part in BENCH_PARTS},
+    "estimate_targets": ("estimate_targets", ESTIMATE_TARGETS),
+    "estimate_missing_effect": ("estimate_missing_effect", ESTIMATE_MISSING_EFFECT),
+    "estimate_wits": ("estimate_wits", ESTIMATE_WITS),
+    "alerts_stick_slip": ("alerts_stick_slip", ALERTS_STICK_SLIP),
+    "alerts_formation_stable": ("alerts_formation_stable", ALERTS_FORMATION),
+    "alerts_formation_stick_slip": ("alerts_formation_stick_slip", ALERTS_FORMATION),
+    "diagnose_hidden_effects": ("diagnose_hidden_effects", DIAGNOSE_HIDDEN_EFFECTS),
+    "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
+}
+
+
+def stamp() -> dict[str, Any]:
+    """Where and when the figures were measured: they depend on the machine and its load."""
+    commit = subprocess.run(
+        ["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    return {
+        "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
+        "commit": commit,
+        "cpus": os.cpu_count(),
+        "load_1min": os.getloadavg()[0],  # other work on the machine slows the timings
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+    }
+
+
+def keep(name: str, text: str, started: dict[str, Any]) -> None:
+    """Write ``<name>.json`` and note in provenance.json where and when (``started``, the
+    stamp taken as its measurement began) it was measured."""
+    (HERE / f"{name}.json").write_text(text)
+    path = HERE / "provenance.json"
+    known = json.loads(path.read_text()) if path.exists() else {}
+    path.write_text(json.dumps({**known, name: started}, indent=1, sort_keys=True) + "\n")
+
+
+def twin(*args: str) -> str:
+    """Run a ``twin`` command of this tree and return what it printed."""
+    return subprocess.run(
+        [sys.executable, "-m", "twin", *args], cwd=ROOT, check=True, capture_output=True, text=True
+    ).stdout
+
+
+def ss_map(model: str, start: str, out: Path, *grid: str) -> list[list[float]]:
+    """``twin map`` of the seed 000 string under ``model``: SS % per (WOB, SRPM) point."""
+    model_yaml = f"twin/data/models/{model}.yaml"
+    twin("map", RIG, "--model", model_yaml, "--start", start, *grid, "--out", str(out))
+    return json.loads(out.read_text())["ss_pct"]
+
+
+def measure_analysis() -> None:
+    """Natural frequencies and the stability maps of the seed 000 string (``twin map``'s
+    default grid), and the index at the field sample, which is not on that grid."""
+    started = stamp()
+    modes = [
+        json.loads(twin("modes", RIG, "--boundary", b, "--json")) for b in ("free", "top_fixed")
+    ]
+    keep("modes", json.dumps(modes, indent=1), started)
+    maps = []
+    srpm, wob = FIELD_SAMPLE
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "map.json"
+        for model, start in ((m, s) for m in MODELS for s in STARTS):
+            ss = [v for row in ss_map(model, start, out) for v in row]
+            ((at_sample,),) = ss_map(model, start, out, "--srpm", srpm, "--wob", wob)
+            maps.append(
+                {
+                    "model": model,
+                    "start": start,
+                    "points": len(ss),
+                    "below_25": sum(v < 25 for v in ss),
+                    "below_100": sum(v < 100 for v in ss),
+                    "ss_field_sample_pct": at_sample,
+                }
+            )
+    keep("maps", json.dumps(maps, indent=1), started)
+
+
+def measure_bench() -> None:
+    started = stamp()
+    keep("bench", twin("bench", "--json"), started)
+
+
+def measure_tests(slow: bool) -> int:
+    """Run the acceptance tests with the record on; return pytest's exit code."""
+    started = stamp()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "DRILL_TWIN_RESULTS": tmp}
+        marks = [] if slow else ["-m", "not slow"]
+        done = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", *marks, *ACCEPTANCE], cwd=ROOT, env=env
+        )
+        # a test records only once its assertions passed: keep what the others measured
+        for path in Path(tmp).glob("*.json"):
+            keep(path.stem, path.read_text(), started)
+    return done.returncode
+
+
+def render() -> None:
+    stamps = json.loads((HERE / "provenance.json").read_text())
+    for name, (source, render_one) in RENDER.items():
+        src = HERE / f"{source}.json"
+        if not src.exists():
+            continue
+        s = stamps[source]
+        note = (
+            f"*Measured by `make results` on {s['date_utc']} UTC at commit `{s['commit']}`, "
+            f"{s['cpus']} CPUs ({s['machine']}), load average {s['load_1min']:.1f} at the "
+            f"start, Python {s['python']}.*"
+        )
+        text = render_one(json.loads(src.read_text()))
+        (HERE / f"{name}.md").write_text(f"{text}\n\n{note}\n")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--render", action="store_true", help="only rewrite the tables")
+    ap.add_argument("--no-analysis", action="store_true", help="leave modes and maps out")
+    ap.add_argument("--no-bench", action="store_true", help="leave the bench out")
+    ap.add_argument("--no-tests", action="store_true", help="leave the acceptance tests out")
+    ap.add_argument("--slow", action="store_true", help="the acceptance tests' extra seeds too")
+    args = ap.parse_args()
+    tests_code = 0
+    if not args.render:
+        if not args.no_analysis:
+            measure_analysis()
+        if not args.no_bench:
+            measure_bench()
+        if not args.no_tests:
+            tests_code = measure_tests(args.slow)
+    render()
+    if tests_code:
+        raise SystemExit(f"acceptance tests failed (pytest exit code {tests_code})")
+
+
+if __name__ == "__main__":
+    main()
