@@ -282,10 +282,15 @@ def test_spoofed_surface_data_never_reaches_the_rig_services(
             """bit_state of surface samples (not the stale repeats while input is missing)"""
             return [m for m in map(json.loads, bit_states.got) if not m.get("stale")]
 
-        watcher.declare_subscriber(
-            key(RIG, "health", service="twin"),
-            lambda s: health.append(json.loads(s.payload.to_bytes())),
-        )
+        health_of: dict[str, int] = {}  # health messages seen per service, every role's
+
+        def on_health(s: zenoh.Sample) -> None:
+            msg = json.loads(s.payload.to_bytes())
+            health_of[msg["service"]] = health_of.get(msg["service"], 0) + 1
+            if msg["service"] == "twin":
+                health.append(msg)
+
+        watcher.declare_subscriber(f"drill/{RIG}/health/*", on_health)
 
         def counters_now() -> dict:
             """Counters of a health message published after this call (one per second)."""
@@ -325,6 +330,13 @@ def test_spoofed_surface_data_never_reaches_the_rig_services(
             time.sleep(0.1)
         assert len(estimates()) == n_surface
         assert counters_now()["received_surface"] == n_surface
+        # every publishing role's health gets through its policy (what twin status shows);
+        # the services publish theirs every second, the replay at its start and end
+        deadline = time.monotonic() + 5.0
+        while min(health_of.get(s, 0) for s in ("twin", "alerts", "recorder")) < 3:
+            assert time.monotonic() < deadline, f"health per service: {health_of}"
+            time.sleep(0.1)
+        assert health_of.get("replay", 0) >= 1, health_of
     assert twin.stop() == 0
     assert alerts.stop() == 0
     assert recorder.stop() == 0
