@@ -35,7 +35,7 @@ lint: $(STAMP)
 # The docs site (mkdocs.yml, docs/), built strictly: a broken link or include fails.
 SITE ?= site
 docs: $(STAMP)
-	$(VENV)/bin/mkdocs build --strict --site-dir $(SITE)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir $(SITE)
 
 # CI and `make test` leave out the extra-seed acceptance runs marked slow; `make test-all`
 # runs them too.
