@@ -17,6 +17,7 @@ from threadpoolctl import threadpool_limits
 
 from replay.units import RAD_S_PER_RPM
 from twin.analysis.modes import natural_frequencies
+from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.data import model_path, rig_path
 from twin.errors import TwinError
 from twin.physics.model import load_model
@@ -90,7 +91,7 @@ def _bench_simulator(repeat: int, rk45: bool) -> dict[str, Any]:
         "sim_realtime_factor": DURATION_S / cpu,
         "sim_realtime_factor_wall": DURATION_S / wall,
         "sim_rms_error_vs_reference_pct": err,
-        "sim_ss_pct": float((rpm.max() - rpm.min()) / (2 * SRPM_RPM) * 100),
+        "sim_ss_pct": stick_slip_index_pct(rpm, SRPM_RPM),
     }
     if rk45:
         for rtol in RK45_RTOLS:

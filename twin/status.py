@@ -7,9 +7,9 @@ service (counter rates are their difference over the reports' time), the latest 
 NIS mean, the active alerts and the last one. Live services are those holding a liveliness
 token ``drill/<rig>/alive/<service>``.
 
-The stick-slip index computed from the estimates is seed 000_51bd42a042b0634d Eq. 6,
-SS = (max - min) / (2 SRPM) of the bit speed over a window, with SRPM the surface set
-point (or the surface speed when the set point is not measured).
+The stick-slip index (``twin.analysis.stick_slip``) is taken over the estimated bit speed
+of the last ``SS_WINDOW_S``, against the surface set point (or the surface speed when the
+set point is not measured).
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from replay.topics import (
     topic_of_key,
 )
 from replay.zenoh_io import open_session, service_settings
+from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.errors import TwinError
 
 SS_WINDOW_S = 20.0  # data time of bit speed behind the computed SS index
@@ -149,7 +150,7 @@ def _ss_pct(samples: Iterable[tuple[float, float]], srpm: float | None) -> float
     rpm = [r for _, r in samples]
     if len(rpm) < 2 or not srpm or srpm <= 0:
         return None
-    return (max(rpm) - min(rpm)) / (2.0 * srpm) * 100.0
+    return stick_slip_index_pct(rpm, srpm)
 
 
 class Observer:

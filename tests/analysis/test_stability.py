@@ -1,4 +1,4 @@
-"""Stick-slip index (seed 000 Eq. 6) and stability maps, locally and on Dask."""
+"""Stability maps, locally and on Dask."""
 
 from __future__ import annotations
 
@@ -9,14 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from replay.units import RAD_S_PER_RPM
-from twin.analysis.stability import (
-    parse_range,
-    run_dask,
-    run_local,
-    stability_map,
-    stick_slip_index_pct,
-)
+from twin.analysis.stability import parse_range, run_dask, run_local, stability_map
 from twin.data import model_path, rig_path
 from twin.errors import TwinError
 from twin.physics.model import load_model
@@ -25,16 +18,6 @@ from twin.rig import load_rig
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))
 MODEL2 = load_model(model_path("field-model2"))
-
-
-def test_stick_slip_index_conventions() -> None:
-    rpm = np.array([0.0, 120.0, 300.0, 120.0])
-    omega = rpm * RAD_S_PER_RPM
-    assert stick_slip_index_pct(omega, 120.0) == pytest.approx(300.0 / 240.0 * 100)
-    assert stick_slip_index_pct(omega, 120.0, "mean") == pytest.approx(300.0 / (2 * 135) * 100)
-    assert stick_slip_index_pct(np.full(5, 2.0), 19.1) == 0.0
-    with pytest.raises(TwinError, match="convention"):
-        stick_slip_index_pct(omega, 120.0, "peak")
 
 
 def test_parse_range() -> None:

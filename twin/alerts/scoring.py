@@ -20,6 +20,7 @@ from replay.topics import SURFACE, TRUTH
 from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError
 from twin.alerts.stickslip import CLASSES, StickSlipSettings, class_of, dominant_frequency_hz
+from twin.analysis.stick_slip import stick_slip_index_pct
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ def truth_index(log: Log, t0_ns: int) -> Truth:
     ss = np.empty_like(t)
     for i, j in enumerate(lo):
         w = rpm[j : i + 1]
-        ss[i] = (w.max() - w.min()) / (2.0 * max(srpm[i], 1e-9)) * 100.0
+        ss[i] = stick_slip_index_pct(w, max(srpm[i], 1e-9))
     return Truth(t, ss, period)
 
 

@@ -1,7 +1,7 @@
 """Stick-slip severity: rolling index, dominant frequency, classes with hysteresis, advice.
 
 * SS(%) = (max - min bit RPM) / (2 SRPM) * 100 over the window (seed 000_51bd42a042b0634d
-  Eq. 6, ``twin.analysis.stability.stick_slip_index_pct``); ``convention="mean"`` divides by
+  Eq. 6, ``twin.analysis.stick_slip.stick_slip_index_pct``); ``convention="mean"`` divides by
   twice the mean bit speed instead.
 * Window W = ``periods_per_window`` / f_dom, clamped to [min_window_s, max_window_s], where
   f_dom is the dominant frequency of the bit speed (peak of its spectrum over the last
@@ -29,7 +29,8 @@ import numpy as np
 from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError, evolve
 from twin.alerts.rolling import Rolling
-from twin.analysis.stability import CONVENTIONS, StabilityMap, stick_slip_index_pct
+from twin.analysis.stability import StabilityMap
+from twin.analysis.stick_slip import CONVENTIONS, stick_slip_index_pct
 
 CLASSES = ("none", "mild", "moderate", "severe")
 FREQ_GRID_HZ = 20.0  # bit speed resampled to this rate for the spectrum
@@ -247,7 +248,10 @@ def evaluate(
     omega = rows[:, 1]
     if s.convention == "mean" and float(np.mean(omega)) <= 0:
         return st
-    ss = stick_slip_index_pct(omega, srpm_rad_s / RAD_S_PER_RPM, s.convention)
+    rpm = omega / RAD_S_PER_RPM
+    ss = stick_slip_index_pct(
+        rpm, srpm_rad_s / RAD_S_PER_RPM if s.convention == "srpm" else float(np.mean(rpm))
+    )
     stick = rows[:, 2]
     if stick.min() > 0.5:  # the bit stood still all the window: it stops, severe by definition
         ss = max(ss, s.severe_pct)

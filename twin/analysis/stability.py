@@ -1,4 +1,4 @@
-"""Stick-slip index and stability maps over (SRPM, WOB)."""
+"""Stability maps: the stick-slip index over a grid of (SRPM, WOB)."""
 
 from __future__ import annotations
 
@@ -11,34 +11,11 @@ from typing import Any
 import numpy as np
 
 from replay.units import RAD_S_PER_RPM
+from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.errors import TwinError
 from twin.physics.model import Model, model_from_dict
 from twin.rig import LumpedChain, chain_from_dict
 from twin.sim.simulator import Drive, simulate
-
-CONVENTIONS = ("srpm", "mean")
-
-
-def stick_slip_index_pct(
-    omega_bit_rad_s: np.ndarray, srpm_rpm: float, convention: str = "srpm"
-) -> float:
-    """SS(%) = (max - min bit RPM) / (2 SRPM) * 100 (seed 000_51bd42a042b0634d Eq. 6).
-
-    ``convention="mean"`` divides by twice the mean bit speed instead, as industry
-    simulators do.
-    """
-    if omega_bit_rad_s.size == 0:
-        raise TwinError("stick-slip index of an empty window")
-    rpm = omega_bit_rad_s / RAD_S_PER_RPM
-    if convention == "srpm":
-        ref = srpm_rpm
-    elif convention == "mean":
-        ref = float(np.mean(rpm))
-    else:
-        raise TwinError(f"convention must be one of {', '.join(CONVENTIONS)}, got {convention!r}")
-    if ref <= 0:
-        raise TwinError(f"stick-slip index needs a positive reference speed, got {ref} rpm")
-    return float((rpm.max() - rpm.min()) / (2.0 * ref) * 100.0)
 
 
 def parse_range(text: str, name: str) -> list[float]:
@@ -83,7 +60,7 @@ def map_point(spec: MapSpec, srpm_rpm: float, wob_n: float) -> float:
         record_every=max(1, round(0.01 / spec.dt_s)),
     )
     window = res.after(spec.duration_s - spec.window_s).omega_bit_rad_s
-    return stick_slip_index_pct(window, srpm_rpm)
+    return stick_slip_index_pct(window / RAD_S_PER_RPM, srpm_rpm)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from replay.units import RAD_S_PER_RPM
-from twin.analysis.stability import stick_slip_index_pct
+from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.simulator import STARTS, Drive, simulate
@@ -37,8 +37,8 @@ def run(args: argparse.Namespace) -> int:
         start=args.start,
     )
     tail = res.after(args.duration - min(20.0, args.duration / 2))
-    ss = stick_slip_index_pct(tail.omega_bit_rad_s, args.srpm)
     rpm = tail.omega_bit_rad_s / RAD_S_PER_RPM
+    ss = stick_slip_index_pct(rpm, args.srpm)
     print(
         f"{chain.name} / {model.name}: SRPM {args.srpm:g} rpm, WOB {args.wob / 1e3:g} kN, "
         f"start {args.start}: SS {ss:.0f} % (bit {rpm.min():.1f}..{rpm.max():.1f} rpm, "

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
+from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.diagnose import DiagnosisError
 from twin.diagnose.angle import lock_to_measured_angle
 from twin.diagnose.data import DOWNHOLE_CHANNELS, Measured, Series, noise_std
@@ -179,7 +180,7 @@ def channel_metrics(meas: Series, model: Series) -> dict[str, float]:
 def severity_pct(omega: np.ndarray) -> float:
     """(max - min) / (2 mean) bit speed, in % (seed 000 Eq. 6, mean convention)."""
     mean = float(np.mean(omega))
-    return float((omega.max() - omega.min()) / (2.0 * mean) * 100.0) if mean > 0 else 0.0
+    return stick_slip_index_pct(omega, mean) if mean > 0 else 0.0
 
 
 def metrics(meas: Measured, pred: Prediction, t0_s: float, t1_s: float) -> dict[str, Any]:
