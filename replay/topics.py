@@ -8,7 +8,8 @@
 * Replay attaches a per-key sequence number to every sample (Zenoh attachment, 8 bytes,
   unsigned little-endian, first sample 0); a recorder detects lost samples from its gaps.
 * Rig and scenario descriptions travel as MCAP metadata records ``rig`` and ``scenario`` and,
-  on Zenoh, as queryables on ``drill/<rig-id>/meta/<name>`` (YAML text).
+  on Zenoh, as queryables on ``drill/<rig-id>/meta/<name>`` (YAML text); the scenario
+  record is typed in ``replay.scenario`` (schema ``schemas/scenario.schema.json``).
 """
 
 from __future__ import annotations

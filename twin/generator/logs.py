@@ -8,7 +8,8 @@
    clock; the truth topic holds the true bit speed, TOB, WOB and top speed on the true
    clock, at the downhole rate.
 4. Everything goes to one MCAP log in time order with the ``rig`` and ``scenario``
-   metadata records (the scenario record holds the settings and the truth model YAML).
+   metadata records (the scenario record, ``replay.scenario``, holds the settings and the
+   truth model YAML).
 """
 
 from __future__ import annotations
@@ -21,9 +22,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from replay.mcaplog import LIBRARY, LogWriter
+from replay.scenario import (
+    AddedEffect,
+    ChannelRecord,
+    ScenarioRecord,
+    ScenarioSettings,
+    Schedule,
+    StreamRecord,
+    TruthRecord,
+)
 from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE, TRUTH
 from replay.units import RAD_S_PER_RPM
 from twin.data import model_path, rig_path
@@ -227,45 +236,42 @@ def _acquire(
     return messages
 
 
-def _settings_yaml(sc: Scenario, settings: GenerateSettings, duration_s: float) -> str:
-    def stream(s: StreamSpec) -> dict[str, Any]:
-        return {
-            "rate_hz": s.rate_hz,
-            "channels": {c.field: _channel(c) for c in s.channels},
-            "not_measured": list(s.nulls),
-            "jitter_s": s.jitter_s,
-            "interval_spread": s.interval_spread,
-            "dropout_per_s": s.dropout_per_s,
-            "dropout_mean_s": s.dropout_mean_s,
-            "clock_offset_s": s.clock_offset_s,
-            "clock_drift_ppm": s.clock_drift_ppm,
-        }
+def _stream_record(s: StreamSpec) -> StreamRecord:
+    return StreamRecord(
+        rate_hz=s.rate_hz,
+        channels={
+            c.field: ChannelRecord(c.source, c.noise_std, c.encoder_ticks) for c in s.channels
+        },
+        not_measured=s.nulls,
+        jitter_s=s.jitter_s,
+        interval_spread=s.interval_spread,
+        dropout_per_s=s.dropout_per_s,
+        dropout_mean_s=s.dropout_mean_s,
+        clock_offset_s=s.clock_offset_s,
+        clock_drift_ppm=s.clock_drift_ppm,
+    )
 
+
+def _scenario_settings(
+    sc: Scenario, settings: GenerateSettings, duration_s: float
+) -> ScenarioSettings:
     t, top, wob = sc.schedule(duration_s)
-    doc = {
-        "scenario": sc.name,
-        "source": sc.source,
-        "rig": sc.rig,
-        "generator": LIBRARY,
-        "duration_s": duration_s,
-        "seed": settings.seed,
-        "t0_ns": settings.t0_ns,
-        "simulation_dt_s": sc.dt_s,
-        "added_effects": [{"name": n, "params": dict(p)} for n, p in settings.effects],
-        "schedule": {"t_s": t.tolist(), "top_rpm": top.tolist(), "wob_n": wob.tolist()},
-        "shared_daq": sc.shared_daq,
-        "surface": stream(sc.surface),
-        "downhole": stream(sc.downhole),
-        "truth": {"rate_hz": sc.downhole.rate_hz, "clock": "true time"},
-    }
-    return yaml.safe_dump(doc, sort_keys=False)
-
-
-def _channel(c: Channel) -> dict[str, Any]:
-    d: dict[str, Any] = {"source": c.source, "noise_std": c.noise_std}
-    if c.encoder_ticks is not None:
-        d["encoder_ticks_per_rev"] = c.encoder_ticks
-    return d
+    return ScenarioSettings(
+        scenario=sc.name,
+        source=sc.source,
+        rig=sc.rig,
+        generator=LIBRARY,
+        duration_s=duration_s,
+        seed=settings.seed,
+        t0_ns=settings.t0_ns,
+        simulation_dt_s=sc.dt_s,
+        added_effects=tuple(AddedEffect(n, dict(p)) for n, p in settings.effects),
+        schedule=Schedule(tuple(t.tolist()), tuple(top.tolist()), tuple(wob.tolist())),
+        shared_daq=sc.shared_daq,
+        surface=_stream_record(sc.surface),
+        downhole=_stream_record(sc.downhole),
+        truth=TruthRecord(sc.downhole.rate_hz, "true time"),
+    )
 
 
 def generate(settings: GenerateSettings, out: str | Path) -> GenerateReport:
@@ -286,14 +292,10 @@ def generate(settings: GenerateSettings, out: str | Path) -> GenerateReport:
     messages = _acquire(
         sc, res, chain, model, setpoint, wob_applied, duration, settings.t0_ns, settings.seed
     )
-    scenario_record = {
-        "name": sc.name,
-        "settings": _settings_yaml(sc, settings, duration),
-        "truth_model": model.yaml_text(),
-    }
+    record = ScenarioRecord(sc.name, _scenario_settings(sc, settings, duration), model.yaml_text())
     with LogWriter(out) as w:
         w.add_metadata(META_RIG, rig_metadata(rig_path(sc.rig)))
-        w.add_metadata(META_SCENARIO, scenario_record)
+        w.add_metadata(META_SCENARIO, record.metadata())
         for _, topic, fields in messages:
             w.write_fields(topic, fields)
         counts = dict(w.counts)
@@ -345,7 +347,9 @@ def write_simulation(
     )
     with LogWriter(path) as w:
         w.add_metadata(META_RIG, rig_metadata(chain.yaml_text()))
-        w.add_metadata(META_SCENARIO, {"name": "simulate", "truth_model": model.yaml_text()})
+        w.add_metadata(
+            META_SCENARIO, ScenarioRecord("simulate", None, model.yaml_text()).metadata()
+        )
         for _, topic, fields in messages:
             w.write_fields(topic, fields)
         return dict(w.counts)
