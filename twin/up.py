@@ -40,7 +40,8 @@ from typing import IO
 
 from replay.mcaplog import Log, read_log
 from replay.player import parse_rate
-from replay.topics import ALERT, BIT_STATE, META_RIG, META_SCENARIO, check_rig_id
+from replay.scenario import scenario_of
+from replay.topics import ALERT, BIT_STATE, META_RIG, check_rig_id
 from replay.zenoh_io import ZenohSettings, open_session
 from twin.data import model_path, rig_path
 from twin.errors import EXPECTED_ERRORS, TwinError
@@ -125,7 +126,8 @@ def demo_log(
 
 def rig_and_model(log: Log, rig: str | None, model: str | None, run_dir: Path) -> tuple[str, str]:
     """Rig and model YAML for a log: given, else its scenario's, else its rig record."""
-    name = log.metadata.get(META_SCENARIO, {}).get("name", "")
+    scenario = scenario_of(log)
+    name = scenario.name if scenario is not None else ""
     sc = SCENARIOS.get(name)
     if rig is None and sc is not None:
         rig = str(rig_path(sc.rig))

@@ -23,12 +23,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from replay import LogError
 from replay.codec import Decoder, Message, format_counts
 from replay.mcaplog import Log, read_log
-from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
+from replay.scenario import scenario_of
+from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, SURFACE
 from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
@@ -51,14 +50,9 @@ class OfflineResult:
 
 def log_t0_ns(log: Log) -> int:
     """The scenario's t0 when recorded, else the first message time."""
-    settings = log.metadata.get(META_SCENARIO, {}).get("settings")
-    if settings:
-        try:
-            t0 = yaml.safe_load(settings).get("t0_ns")
-        except (yaml.YAMLError, AttributeError):
-            t0 = None
-        if isinstance(t0, int):
-            return t0
+    scenario = scenario_of(log)
+    if scenario is not None and scenario.settings is not None:
+        return scenario.settings.t0_ns
     if not log.messages:
         raise AlertError(f"{log.path}: the log holds no messages")
     return min(m.log_time_ns for m in log.messages)

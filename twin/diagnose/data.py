@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from replay.mcaplog import read_log
-from replay.topics import DOWNHOLE, META_RIG, META_SCENARIO, SURFACE
+from replay.scenario import ScenarioSettings, scenario_of
+from replay.topics import DOWNHOLE, META_RIG, SURFACE
 from replay.units import RAD_S_PER_RPM
 from twin.diagnose import DiagnosisError
 from twin.errors import EXPECTED_ERRORS
@@ -81,9 +81,11 @@ class Measured:
         return min(float(s.t_s[0]) for s in self.channels.values())
 
 
-def _clock(settings: dict[str, Any], stream: str) -> tuple[float, float]:
-    spec = settings.get(stream) or {}
-    return float(spec.get("clock_offset_s", 0.0)), float(spec.get("clock_drift_ppm", 0.0))
+def _clock(settings: ScenarioSettings | None, stream: str) -> tuple[float, float]:
+    if settings is None:
+        return 0.0, 0.0
+    spec = settings.stream(stream)
+    return float(spec.clock_offset_s), float(spec.clock_drift_ppm)
 
 
 def _columns(
@@ -149,12 +151,8 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
     """
     log = read_log(path)
     meta = log.metadata
-    settings: dict[str, Any] = {}
-    truth_yaml = None
-    if META_SCENARIO in meta:
-        truth_yaml = meta[META_SCENARIO].get("truth_model")
-        if meta[META_SCENARIO].get("settings"):
-            settings = yaml.safe_load(meta[META_SCENARIO]["settings"]) or {}
+    scenario = scenario_of(log)
+    settings = scenario.settings if scenario is not None else None
     rig = None
     if META_RIG in meta and meta[META_RIG].get("text"):
         try:
@@ -166,7 +164,7 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
     if not surface_msgs and not downhole_msgs:
         raise DiagnosisError(f"{path}: no surface or downhole messages")
     first = min(m.log_time_ns for m in (*surface_msgs, *downhole_msgs))
-    t0_ns = int(settings.get("t0_ns", first))
+    t0_ns = int(settings.t0_ns if settings is not None else first)
     sur = _columns(
         surface_msgs,
         ("rpm", "setpoint_rpm", "torque_nm", "motor_torque_nm", "wob_n"),
@@ -175,8 +173,8 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
     )
     dh = _columns(downhole_msgs, ("rpm", "torque_nm", "wob_n"), t0_ns, _clock(settings, "downhole"))
     if torque_source is None:
-        dh_spec = (settings.get("downhole") or {}).get("channels", {})
-        torque_source = (dh_spec.get("torque_nm") or {}).get("source")
+        torque = settings.downhole.channels.get("torque_nm") if settings is not None else None
+        torque_source = torque.source if torque is not None else None
         if torque_source not in ("tob_nm", "downhole_torque_nm"):
             lumped = rig is not None and "lumped" in rig.description
             torque_source = "tob_nm" if lumped or rig is None else "downhole_torque_nm"
@@ -215,5 +213,5 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
         wob_smooth_s=span,
         phi_bit=_phi(channels["omega_bit_rad_s"]) if "omega_bit_rad_s" in channels else None,
         rig=rig,
-        truth_model_yaml=truth_yaml,
+        truth_model_yaml=scenario.truth_model if scenario is not None else None,
     )

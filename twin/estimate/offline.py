@@ -16,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from replay import codec
 from replay.mcaplog import Log, LogWriter, read_log
+from replay.scenario import ScenarioSettings, scenario_of
 from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
 from twin.estimate import EstimationError
 from twin.estimate.estimator import Estimator
@@ -39,40 +39,40 @@ def chain_of_log(log: Log) -> LumpedChain:
     return parse_rig(rec["text"], f"{log.path} (rig record)")
 
 
-def sensor_settings(settings_yaml: str) -> dict[str, Any]:
-    """FilterConfig fields from a scenario settings record: channel noise and clocks."""
-    try:
-        doc = yaml.safe_load(settings_yaml) or {}
-    except yaml.YAMLError as err:
-        raise EstimationError(f"scenario record: bad YAML: {err}") from err
+def sensor_settings(settings: ScenarioSettings) -> dict[str, Any]:
+    """FilterConfig fields from a scenario's settings: channel noise and clocks."""
     noise: dict[str, float] = {}
     for stream, fields in MEASURED.items():
-        spec = doc.get(stream) or {}
-        rate = float(spec.get("rate_hz") or 0.0)
-        channels = spec.get("channels") or {}
+        spec = settings.stream(stream)
+        rate = float(spec.rate_hz)
         for fname, channel, factor in fields:
-            ch = channels.get(fname)
-            if not ch:
+            ch = spec.channels.get(fname)
+            if ch is None:
                 continue
-            std = float(ch.get("noise_std") or 0.0) * factor
-            ticks = ch.get("encoder_ticks_per_rev")
+            std = float(ch.noise_std) * factor
+            ticks = ch.encoder_ticks_per_rev
             if ticks and rate > 0:
                 # speed from counts differenced over one period: two uniform roundings
                 std = math.hypot(std, 2 * math.pi / float(ticks) * rate / math.sqrt(6.0))
             noise[f"{stream}.{channel}"] = std
-    down = doc.get(DOWNHOLE.name) or {}
+    down = settings.stream(DOWNHOLE.name)
     return {
         "noise": noise,
-        "downhole_clock_offset_s": float(down.get("clock_offset_s") or 0.0),
-        "downhole_clock_drift_ppm": float(down.get("clock_drift_ppm") or 0.0),
+        "downhole_clock_offset_s": float(down.clock_offset_s),
+        "downhole_clock_drift_ppm": float(down.clock_drift_ppm),
     }
 
 
 def config_for_log(log: Log, base: FilterConfig) -> FilterConfig:
-    rec = log.metadata.get("scenario") or {}
-    if "settings" not in rec:
+    rec = scenario_of(log)
+    if rec is None or rec.settings is None:
         return base
-    found = sensor_settings(rec["settings"])
+    return with_sensor_settings(base, rec.settings)
+
+
+def with_sensor_settings(base: FilterConfig, settings: ScenarioSettings) -> FilterConfig:
+    """``base`` with the scenario's channel noise and downhole clock where it sets none."""
+    found = sensor_settings(settings)
     noise = {**found["noise"], **base.noise}
     return replace(
         base,

@@ -37,13 +37,13 @@ import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import zenoh
 
 from replay import codec
+from replay.scenario import ScenarioRecord
 from replay.sequence import SequenceTracker
 from replay.topics import (
     BIT_STATE,
@@ -68,7 +68,7 @@ from twin.estimate.health import (
     smoothed_fields,
     stale_bit_state_fields,
 )
-from twin.estimate.offline import sensor_settings
+from twin.estimate.offline import with_sensor_settings
 from twin.estimate.smoother import SmoothedEstimate
 from twin.physics.model import Model, load_model
 from twin.rig import LumpedChain
@@ -355,18 +355,14 @@ class TwinService:
             if r.ok is None:
                 continue
             try:
-                record = json.loads(r.ok.payload.to_bytes())
-                found = sensor_settings(record["settings"])
-            except (ValueError, KeyError, TypeError, *EXPECTED_ERRORS):
+                record = ScenarioRecord.parse(
+                    json.loads(r.ok.payload.to_bytes()), str(r.ok.key_expr)
+                )
+            except (ValueError, *EXPECTED_ERRORS):
                 continue
-            cfg = replace(
-                self.config,
-                noise={**found["noise"], **self.config.noise},
-                downhole_clock_offset_s=self.config.downhole_clock_offset_s
-                or found["downhole_clock_offset_s"],
-                downhole_clock_drift_ppm=self.config.downhole_clock_drift_ppm
-                or found["downhole_clock_drift_ppm"],
-            )
+            if record.settings is None:
+                continue
+            cfg = with_sensor_settings(self.config, record.settings)
             self.config = cfg
             self.estimator = self._estimator(self.estimator.chain, self.estimator.model, cfg)
             self.say("twin run: sensor settings from the replay's scenario record")
