@@ -6,7 +6,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from replay.mcaplog import Log, read_log
-from replay.topics import META_RIG, META_SCENARIO
+from replay.scenario import scenario_of
+from replay.topics import META_RIG
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
 from twin.generator.scenarios import SCENARIOS
@@ -50,7 +51,8 @@ def demo_log(
 
 def rig_and_model(log: Log, rig: str | None, model: str | None, run_dir: Path) -> tuple[str, str]:
     """Rig and model YAML for a log: given, else its scenario's, else its rig record."""
-    name = log.metadata.get(META_SCENARIO, {}).get("name", "")
+    scenario = scenario_of(log)
+    name = scenario.name if scenario is not None else ""
     sc = SCENARIOS.get(name)
     if rig is None and sc is not None:
         rig = str(rig_path(sc.rig))
