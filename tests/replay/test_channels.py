@@ -55,9 +55,11 @@ def test_every_field_is_in_its_topics_schema() -> None:
         assert s.field in schema["properties"], s.wire
 
 
-def test_speed_factor_is_the_data_planes() -> None:
+def test_speed_factor_and_what_a_sensor_reads() -> None:
     assert TOP_SPEED.si_factor == BIT_SPEED.si_factor == RAD_S_PER_RPM
     assert DOWNHOLE_TORQUE.si_factor == 1.0
+    assert BIT_SPEED.sensed == ("omega_bit_rad_s", "phi_bit_rad")
+    assert DOWNHOLE_TORQUE.sensed == ("downhole_torque_nm", "tob_nm")
 
 
 def test_streams_and_model_channels() -> None:
