@@ -4,7 +4,8 @@ nothing from ``twin`` (``tests/test_layers.py`` holds it to that).
 
 The contract (topics, fields, units, key expressions) is in ``replay.topics`` and the JSON
 Schemas of ``schemas/``, the names of each measured signal (wire field, model channel,
-simulator output) in ``replay.channels``; the README ("Data plane") documents it.
+simulator output) in ``replay.channels``; the manual's data-plane page
+(``docs/data-plane.md``) documents it.
 """
 
 from __future__ import annotations
