@@ -216,7 +216,7 @@ def bench_service(duration_s: float = 10.0) -> dict[str, Any]:
     offset, not processing.
 
     The baseline, measured the same way in the same run: a relay process with the twin's
-    receive path (callback enqueues, a worker thread publishes) and no work, sending each
+    receive path (callback enqueues, the runtime's loop publishes) and no work, sending each
     surface payload straight back. What the transport and the host's scheduling cost any
     Zenoh service here, the relay's figures show; ``svc_1x_e2e_*_over_relay`` is the
     twin's share."""

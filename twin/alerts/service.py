@@ -2,7 +2,7 @@
 
 Subscribes to ``drill/R/twin/bit_state``, ``drill/R/surface`` and ``drill/R/downhole``;
 the Zenoh callbacks only enqueue the raw payloads (bounded queue, the oldest sample dropped
-when full), one worker thread decodes (``replay.codec.Decoder``, rejects counted), steps the
+when full), the runtime's loop decodes (``replay.codec.Decoder``, rejects counted), steps the
 node and publishes every alert on ``drill/R/alerts``. A liveliness token
 ``drill/R/alive/alerts`` lives while the service runs, and ``drill/R/health/alerts``
 reports the counters every ``health_every_s``. No input stops the service: a message the
