@@ -286,9 +286,20 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
 
 def stamp() -> dict[str, Any]:
     """Where and when the figures were measured: they depend on the machine and its load."""
-    commit = subprocess.run(
-        ["git", "describe", "--always", "--dirty"], cwd=ROOT, capture_output=True, text=True
-    ).stdout.strip()
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout
+
+    # the run's own outputs do not make the tree it measured a changed one
+    changed = git(
+        "status",
+        "--porcelain",
+        "--",
+        ".",
+        ":(exclude)docs/results/*.json",
+        ":(exclude)docs/results/*.md",
+    ).strip()
+    commit = git("rev-parse", "--short", "HEAD").strip() + ("-dirty" if changed else "")
     return {
         "date_utc": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
         "commit": commit,
