@@ -125,3 +125,31 @@ def test_chain_is_immutable() -> None:
     chain = load_rig(rig_path("field-5200m"))
     with pytest.raises(ValueError):
         chain.inertia_kg_m2[0] = 1.0
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [("length", math.inf), ("id", math.nan), ("od", -math.inf)]
+)
+def test_a_non_finite_number_is_refused_naming_its_key(key: str, value: float) -> None:
+    d = yaml.safe_load(yaml.safe_dump(FIELD))
+    d["string"][1][key] = value
+    with pytest.raises(ConfigError, match=rf"bad\.yaml: string\[1\]\.{key} = .*finite"):
+        parse_rig(yaml.safe_dump(d), "bad.yaml")
+
+
+def test_a_non_finite_number_is_refused_in_a_model_too() -> None:
+    from twin.physics.model import parse_model
+
+    text = "top_boundary: setpoint\nbit_rock: {law: coulomb, params: {mu_static: .nan}}\n"
+    with pytest.raises(ConfigError, match=r"bit_rock\.params\.mu_static = nan.*finite"):
+        parse_model(text, "m.yaml")
+
+
+def test_a_diameter_in_millimetres_is_refused_with_the_hint() -> None:
+    d = yaml.safe_load(yaml.safe_dump(FIELD))
+    d["string"][0]["od"] = 140
+    with pytest.raises(ConfigError, match=r"string\[0\]\.od = 140: .*140 mm is 0\.14 m"):
+        parse_rig(yaml.safe_dump(d), "mm.yaml")
+    lumped = PUC.replace("diameter: 0.182", "diameter: 182")
+    with pytest.raises(ConfigError, match=r"bit\.diameter = 182"):
+        parse_rig(lumped, "puc.yaml")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -36,8 +38,25 @@ def _key_path(path: Any) -> str:
     return "".join(parts).lstrip(".") or "(top level)"
 
 
+def _non_finite(data: Any, path: tuple[Any, ...] = ()) -> Iterator[tuple[tuple[Any, ...], float]]:
+    """Key paths of the NaN and infinite numbers in ``data`` (JSON Schema cannot refuse them:
+    ``.nan`` passes every bound, ``.inf`` every lower one)."""
+    if isinstance(data, float) and not math.isfinite(data):
+        yield path, data
+    elif isinstance(data, dict):
+        for k, v in data.items():
+            yield from _non_finite(v, (*path, k))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            yield from _non_finite(v, (*path, i))
+
+
 def validate(data: Any, schema_name: str, source: str) -> dict[str, Any]:
-    """Validate ``data`` against ``schemas/<schema_name>.schema.json``; raise ConfigError."""
+    """Validate ``data`` against ``schemas/<schema_name>.schema.json``; raise ConfigError.
+
+    Every number must be finite, whatever the schema allows."""
+    for path, value in _non_finite(data):
+        raise ConfigError(source, _key_path(path), value, "must be a finite number")
     validator = jsonschema.Draft202012Validator(schemas.load(schema_name))
     errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.path), list(e.path)))
     if errors:

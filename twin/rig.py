@@ -26,6 +26,8 @@ from twin.errors import ConfigError
 # Dense modal damping and the matrix exponential grow as N^2-N^3: beyond this the model is
 # far finer than any torsional effect needs (modes converge below 0.1 % at 50 m elements).
 MAX_ELEMENTS = 1000
+# Drill-string and bit diameters are below this (a 26 in hole is 0.66 m).
+MAX_DIAMETER_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -103,6 +105,8 @@ def _geometry_chain(d: dict[str, Any], source: str) -> LumpedChain:
     shear_modulus = float(mat["youngs_modulus"]) / (2.0 * (1.0 + float(mat["poisson_ratio"])))
     sections = d["string"]
     for i, s in enumerate(sections):
+        for key in ("od", "id"):
+            _check_diameter(source, f"string[{i}].{key}", s[key])
         if s["id"] >= s["od"]:
             raise ConfigError(source, f"string[{i}].id", s["id"], f"must be below od = {s['od']}")
     lengths = np.array([float(s["length"]) for s in sections])
@@ -187,8 +191,21 @@ def _lumped_chain(d: dict[str, Any], source: str) -> LumpedChain:
     )
 
 
+def _check_diameter(source: str, key: str, value: float) -> None:
+    """Refuse a diameter of a metre or more: most likely one in millimetres or inches."""
+    if value >= MAX_DIAMETER_M:
+        raise ConfigError(
+            source,
+            key,
+            value,
+            f"must be below {MAX_DIAMETER_M:g} m (diameters are in metres: {value:g} mm "
+            f"is {value * 1e-3:g} m, {value:g} in is {value * 0.0254:g} m)",
+        )
+
+
 def chain_from_dict(d: dict[str, Any], source: str) -> LumpedChain:
     """Build the lumped chain from an already validated rig description."""
+    _check_diameter(source, "bit.diameter", d["bit"]["diameter"])
     return _lumped_chain(d, source) if "lumped" in d else _geometry_chain(d, source)
 
 
