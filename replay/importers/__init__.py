@@ -85,7 +85,8 @@ def write_import(
     metadata: Mapping[str, Mapping[str, str]],
 ) -> ImportSummary:
     """Validate and write candidate samples; ``(topic, reason)`` pairs count as rejects
-    and ``EMPTY_ROW`` markers as rows without any sample.
+    and ``EMPTY_ROW`` markers as rows without any sample. An import that writes no sample
+    is an ImporterError with the summary (and leaves no file).
 
     Time checks run per stream against the samples already accepted, so a row going back
     in time or repeating a time stamp is rejected, not reordered.
@@ -115,7 +116,7 @@ def write_import(
         rejected[topic] = {r: n for r, n in c.items() if r != "accepted"}
     for topic, c in extra.items():
         rejected.setdefault(topic, {}).update(c)
-    return ImportSummary(
+    summary = ImportSummary(
         source=str(source),
         out=str(out),
         written=written,
@@ -123,3 +124,8 @@ def write_import(
         flagged={t: dict(c) for t, c in flagged.items()},
         empty_rows=empty_rows,
     )
+    if not any(written.values()):
+        # a log without a sample is no result: nothing is left behind to be taken for one
+        Path(out).unlink(missing_ok=True)
+        raise ImporterError(f"{source}: no sample to write, {out} not kept\n{summary.text()}")
+    return summary

@@ -206,3 +206,30 @@ def test_ufrj_import_keeps_and_flags_the_glitches(tmp_path: Path) -> None:
     assert down[1000]["t_ns"] == 1_000_000_000
     assert math.isclose(down[1000]["torque_nm"], float(ch["tob_nm"][1000]))
     assert log.metadata["import"]["importer"] == "ufrj"
+
+
+@pytest.mark.parametrize("rows", [ROWS[:1], [ROWS[0], "20,,,,,,,", "40,,,,,x,y,z"]])
+def test_an_import_that_writes_nothing_is_an_error_and_leaves_no_file(
+    tmp_path: Path, csv_files: tuple[Path, Path], rows: list[str]
+) -> None:
+    data, cmap = csv_files
+    data.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "o.mcap"
+    with pytest.raises(ImporterError, match=r"log\.csv: no sample to write, .*o\.mcap not kept"):
+        import_csv(data, cmap, rig_metadata(rig_path("field-5200m")), out)
+    assert not out.exists()
+
+
+def test_the_import_command_exits_non_zero_on_an_empty_csv(
+    tmp_path: Path, csv_files: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    data, cmap = csv_files
+    data.write_text(ROWS[0] + "\n", encoding="utf-8")
+    out = tmp_path / "o.mcap"
+    rig = str(rig_path("field-5200m"))
+    assert (
+        main(["import", "csv", str(data), "--columns", str(cmap), "--rig", rig, "--out", str(out)])
+        == 2
+    )
+    assert "twin import: error: " in capsys.readouterr().err
+    assert not out.exists()
