@@ -170,6 +170,16 @@ def test_bad_inputs_are_refused() -> None:
     torque_model = parse_model("top_boundary: measured_torque\nbit_rock: {law: coulomb}")
     with pytest.raises(SimulationError, match="motor-torque series"):
         simulate(FIELD, torque_model, Drive.constant(120, 1e5), duration_s=1.0)
+    with pytest.raises(SimulationError, match=r"within \+-1000 rpm, got 1000000\.0"):
+        Drive.constant(1e6, 1e5)
+    with pytest.raises(SimulationError, match="at most the duration 5"):
+        simulate(FIELD, MODEL1, Drive.constant(120, 1e5), duration_s=5.0, dt_s=10.0)
+
+
+def test_a_run_too_large_for_memory_is_refused_before_it_allocates() -> None:
+    # 1e9 s at 5 ms: 2e11 steps, far more than any memory; refused at once, not by the OS
+    with pytest.raises(SimulationError, match=r"would record \d+\.\d GiB .*at most 4 GiB"):
+        simulate(FIELD, MODEL1, Drive.constant(120, 1e5), duration_s=1e9)
 
 
 def test_a_law_evaluated_once_gives_each_free_prediction_the_torque_of_a_fresh_one() -> None:

@@ -33,6 +33,11 @@ from twin.rig import LumpedChain
 from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
 
 STARTS = ("rest", "steady")
+# A top-drive or lab-rig set point beyond this is a unit error (rad/s or rev/s for rpm).
+MAX_SPEED_RPM = 1000.0
+# A run whose records would take more memory than this is refused before anything is
+# allocated (a 1e9 s run at 5 ms asked for 1.46 TiB).
+MAX_RECORD_BYTES = 4 * 2**30
 
 
 @dataclass(frozen=True)
@@ -49,8 +54,11 @@ class Drive:
     @classmethod
     def constant(cls, srpm_rpm: float, wob_n: float, ramp_s: float = 10.0) -> Drive:
         """Constant surface speed set point and WOB; from rest the top ramps up over ramp_s."""
-        if not math.isfinite(srpm_rpm):
-            raise SimulationError(f"surface speed must be finite, got {srpm_rpm!r} rpm")
+        if not (math.isfinite(srpm_rpm) and abs(srpm_rpm) <= MAX_SPEED_RPM):
+            raise SimulationError(
+                f"surface speed must be finite and within +-{MAX_SPEED_RPM:g} rpm, "
+                f"got {srpm_rpm!r} rpm"
+            )
         if not (math.isfinite(wob_n) and wob_n >= 0):
             raise SimulationError(f"WOB must be finite and >= 0 N, got {wob_n!r}")
         if not ramp_s > 0:
@@ -408,12 +416,23 @@ def simulate(
         raise SimulationError(f"duration must be > 0 s, got {duration_s!r}")
     if record_every < 1:
         raise SimulationError(f"record_every must be >= 1, got {record_every!r}")
+    if not (dt_s > 0 and dt_s <= duration_s):
+        raise SimulationError(
+            f"step must be > 0 s and at most the duration {duration_s!r} s, got {dt_s!r}"
+        )
     stepper = Stepper(chain, model, dt_s)
+    n_steps = max(1, round(duration_s / dt_s))
+    # the inputs at every step, then per record the state, TOB, WOB, stick flag and angle
+    need = 8 * (3 * (n_steps + 1) + (n_steps // record_every + 1) * (stepper.lin.n_states + 4))
+    if need > MAX_RECORD_BYTES:
+        raise SimulationError(
+            f"{duration_s:g} s at {dt_s:g} s steps would record {need / 2**30:.1f} GiB "
+            f"(at most {MAX_RECORD_BYTES / 2**30:g} GiB): shorten the run, or record less often"
+        )
     if stepper.lin.top_mode == TORQUE and not drive.is_series:
         raise SimulationError(
             "top boundary measured_torque needs a motor-torque series (Drive.series)"
         )
-    n_steps = max(1, round(duration_s / dt_s))
     t = np.arange(n_steps + 1) * dt_s
     u, wob = drive.sample(t, start)
     if np.any(wob < 0):
