@@ -55,7 +55,8 @@ def test_same_estimates_as_the_smoother_in_process(
     recs, ib = records
     inproc = FixedLagSmoother(LAG, ib)
     want = inproc.push(recs) + inproc.flush()
-    sp = SmootherProcess()
+    # records pushed as fast as they come, as an offline run does: a full ring waits
+    sp = SmootherProcess(wait_when_full_s=60.0)
     try:
         sm = sp.new_chain(LAG, ib)
         sp.start(len(recs[0].x_post))
@@ -117,6 +118,31 @@ def test_a_stalled_process_does_not_block_the_caller(
     assert took_s < 5.0
     assert sp.dropped > 0 and sp.restarts == 0
     assert len(got) + sp.dropped == _surface_samples(recs[:200])
+
+
+def test_a_waiting_producer_loses_nothing_to_a_small_ring_and_gives_up_on_a_stall(
+    records: tuple[list[GridStep], int],
+) -> None:
+    recs, ib = records
+    want = _surface_samples(recs[:300])  # an estimate of every surface sample
+    sp = SmootherProcess(slots=4, wait_when_full_s=30.0)
+    try:
+        sm = sp.new_chain(LAG, ib)
+        sp.start(len(recs[0].x_post))
+        got = [e for r in recs[:300] for e in sm.push([r])] + sm.flush()
+        assert (len(got), sp.dropped) == (want, 0)  # a ring of 4 slots, nothing dropped
+        # a stalled process holds a waiting producer for its bound only, then costs drops
+        sp.wait_when_full_s = 0.2
+        os.kill(sp._proc.pid, signal.SIGSTOP)
+        t0 = time.monotonic()
+        for r in recs[300:320]:
+            sm.push([r])
+        took_s = time.monotonic() - t0
+        os.kill(sp._proc.pid, signal.SIGCONT)
+    finally:
+        sp.close()
+    assert sp.dropped > 0
+    assert 0.2 <= took_s < 10.0
 
 
 def test_a_process_that_does_not_answer_in_time_is_an_error_and_is_stopped(

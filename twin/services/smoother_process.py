@@ -7,10 +7,14 @@ out. A record goes over in two parts: its arrays into a slot of a ring in shared
 its slot number and scalars down a pipe. The smoothed estimates come back up a second
 pipe and are handed out by the next ``push``.
 
-Nothing here blocks the worker: with the ring full (the smoother process behind or
+Live, nothing here blocks the worker: with the ring full (the smoother process behind or
 stalled) a record is dropped, its surface samples counted (``dropped``: estimates that
 will not come); the smoother sees the step gap and starts its buffer over, as after a
-re-initialization. A smoother process that dies (seen as a broken pipe) is started again
+re-initialization. A producer that can wait (an offline run) sets ``wait_when_full_s``:
+a full ring then holds it back until a slot is free, so what it gets does not depend on
+how busy the machine is; only a process stalled for that long costs a drop.
+
+A smoother process that dies (seen as a broken pipe) is started again
 on the next push and counted (``restarts``); the estimates of what it held are lost and
 counted (``lost``: surface samples handed to it and not answered). ``flush`` waits for
 the process to smooth everything it holds.
@@ -136,8 +140,9 @@ class SmootherProcess:
     bit_index)`` starts a new smoother (a new chain of records) and returns this object,
     so it serves as the estimator's smoother factory."""
 
-    def __init__(self, slots: int = SLOTS) -> None:
+    def __init__(self, slots: int = SLOTS, wait_when_full_s: float = 0.0) -> None:
         self.slots = slots
+        self.wait_when_full_s = wait_when_full_s
         self.lag = 1
         self.bit_index = 0
         self.dropped = 0
@@ -177,10 +182,11 @@ class SmootherProcess:
         self._start(n)
 
     def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]:
+        got: list[SmoothedEstimate] = []
         for r in records:
             if len(r.x_post) != self._n or self._dead:
                 self.start(len(r.x_post))
-            if self._written - self._consumed.value >= self.slots:
+            if self._full() and not self._wait_for_slot(got):
                 self.dropped += len(r.surface_t_ns)
                 continue
             slot = self._written % self.slots
@@ -196,9 +202,27 @@ class SmootherProcess:
         if len(self._pending) >= BATCH or (self._pending and now - self._sent_at >= BATCH_S):
             self._send_pending(now)
         if now - self._polled_at < BATCH_S:
-            return []
+            return got
         self._polled_at = now
-        return self._received()
+        return got + self._received()
+
+    def _full(self) -> bool:
+        return bool(self._written - self._consumed.value >= self.slots)
+
+    def _wait_for_slot(self, got: list[SmoothedEstimate]) -> bool:
+        """Wait up to ``wait_when_full_s`` for a free slot, taking the estimates that come
+        back meanwhile (the process must not block on a full pipe); False: none came."""
+        if self.wait_when_full_s <= 0:
+            return False
+        if self._pending:  # the process can free only the slots it was told of
+            self._send_pending(time.monotonic())
+        deadline = time.monotonic() + self.wait_when_full_s
+        while self._full():
+            if self._dead or not self._proc.is_alive() or time.monotonic() > deadline:
+                return False
+            if (msg := self._recv(timeout_s=0.001)) is not None:
+                self._take(msg, got)
+        return True
 
     def collect(self) -> list[SmoothedEstimate]:
         """Hand over the records not yet announced and take back what is smoothed (a
