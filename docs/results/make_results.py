@@ -33,6 +33,7 @@ ACCEPTANCE = (
     "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
     "tests/diagnose/test_hidden_effects.py",
+    "tests/faults",
 )
 RIG = "twin/data/rigs/field-5200m.yaml"
 MODELS = ("field-model1", "field-model2")
@@ -266,6 +267,14 @@ DIAGNOSE_NO_HIDDEN_EFFECT = rows_md(
         ("z against input noise", lambda r: f"{r['z_input']:.1f}"),
     ]
 )
+FAULTS = rows_md(
+    [
+        ("fault", field("fault")),
+        ("what is lost", field("lost")),
+        ("what reports it", field("reported")),
+        ("afterwards", field("after")),
+    ]
+)
 
 
 # table (``<name>.md``) -> (the JSON file it is made of, how)
@@ -281,6 +290,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "alerts_formation_stick_slip": ("alerts_formation_stick_slip", ALERTS_FORMATION),
     "diagnose_hidden_effects": ("diagnose_hidden_effects", DIAGNOSE_HIDDEN_EFFECTS),
     "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
+    "faults": ("faults", FAULTS),
 }
 
 
