@@ -26,7 +26,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Metadata, Schema, Statistics
+from mcap.records import Channel, ChunkIndex, Metadata, Schema, Statistics, SummaryOffset
 from mcap.records import Message as McapMessage
 from mcap.writer import CompressionType, Writer
 
@@ -38,6 +38,11 @@ MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = f"drill-twin {version('drill-twin')}"
 _FRAME = struct.Struct("<BQ")  # opcode, record length
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
+_FOOTER = struct.Struct("<BQQQI")  # opcode, length 20, summary start, summary offsets, crc
+# What a zstd chunk record holds before its compression name: opcode, length, the head.
+_ZSTD_CHUNK_MARK = struct.pack("<I", 4) + b"zstd"
+_ZSTD_MARK_AT = _FRAME.size + _CHUNK_HEAD.size
+_OPCODES = frozenset(int(o) for o in Opcode)
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,7 @@ class Log:
     library: str
     complete: bool  # the file ends with its footer
     damage: tuple[Damage, ...] = ()
+    closed: bool = False  # the file ends with the closing magic (its writer finished it)
     expected_counts: Mapping[str, int] | None = None  # from the summary, when there is one
 
     def counts(self) -> dict[str, int]:
@@ -113,7 +119,11 @@ class Log:
     def report(self) -> str:
         """What was recovered and, for a damaged file, what was lost."""
         lines = [f"{self.path}: {len(self.messages)} messages ({_counts_text(self.counts())})"]
-        if not self.complete:
+        if not self.complete and self.closed:
+            lines.append(
+                "  the footer is unreadable (the file was closed); recovered what it holds"
+            )
+        elif not self.complete:
             lines.append(
                 "  the file has no footer (writer did not close it); recovered what it holds"
             )
@@ -272,6 +282,7 @@ class _Reading:
     """Mutable state of one pass over a file (local to ``read_log``)."""
 
     path: str
+    index: _Index | None = None  # from the footer and summary, when the file has them
     schemas_by_id: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     messages: list[LogMessage] = field(default_factory=list)
@@ -320,6 +331,9 @@ class _Reading:
             self.damage.append(Damage(offset, "chunk cut before its header ends; its data is lost"))
             return
         t0, t1, size, crc, compression, data, data_complete = head
+        known = self.index.chunk_at(offset) if self.index is not None else None
+        if known is not None:  # the index's times, not those of a possibly damaged head
+            t0, t1 = known.message_start_time, known.message_end_time
         before = len(self.messages)
         content, problem = _decompress(compression, data, size, crc)
         if truncated or not data_complete:
@@ -329,7 +343,8 @@ class _Reading:
             problem = "chunk records cut short"
         if problem:
             got = len(self.messages) - before
-            last = self.messages[-1].log_time_ns if got else None
+            # damaged content: all of it is suspect; else what followed the last message read
+            last = self.messages[-1].log_time_ns if got and "CRC" not in problem else None
             self.damage.append(
                 Damage(
                     offset,
@@ -345,6 +360,9 @@ class _Reading:
         while pos + _FRAME.size <= len(buf):
             opcode, length = _FRAME.unpack_from(buf, pos)
             start = pos + _FRAME.size
+            if not inside_chunk and self._garbage(opcode, base + start + length, base + len(buf)):
+                pos = self.skip(buf, pos, base)
+                continue
             if start + length > len(buf):
                 if inside_chunk:
                     return pos  # the chunk reports its own damage
@@ -368,6 +386,42 @@ class _Reading:
         if pos < len(buf) and not inside_chunk:
             self.damage.append(Damage(base + pos, "file ends inside a record header"))
         return pos
+
+    def _garbage(self, opcode: int, end: int, file_end: int) -> bool:
+        """Whether a record header read at the top level is not one: an unknown opcode, or
+        a length reaching past the footer of a file that has one (a file without a footer
+        may just be cut inside the record)."""
+        if opcode not in _OPCODES:
+            return True
+        return self.index is not None and end > self.index.records_end
+
+    def skip(self, buf: bytes, pos: int, base: int) -> int:
+        """Skip bytes that are not a record, to the next record the index knows (a chunk,
+        the summary) or, without an index, the next zstd chunk found; report what the
+        skipped bytes held. Returns where reading goes on (``len(buf)`` at the end)."""
+        here = base + pos
+        if self.index is not None:
+            nxt = self.index.next_record(here)
+        else:
+            found = buf.find(_ZSTD_CHUNK_MARK, pos + _ZSTD_MARK_AT + 1)
+            nxt = base + found - _ZSTD_MARK_AT if found >= 0 else base + len(buf)
+        lost = self.index.chunks_in(here, nxt) if self.index is not None else ()
+        for c in lost:
+            self.damage.append(
+                Damage(
+                    c.chunk_start_offset,
+                    "chunk header overwritten (not a readable record); its data is lost",
+                    c.message_start_time,
+                    c.message_end_time,
+                )
+            )
+        if not lost:
+            self.damage.append(
+                Damage(here, f"{nxt - here} bytes that are not a record, skipped to byte {nxt}")
+            )
+        if self.index is not None and nxt >= self.index.summary_start:
+            self.in_summary = True  # whatever data the skipped bytes ended with, they ended
+        return nxt - base
 
 
 def _opname(opcode: int) -> str:
@@ -414,6 +468,79 @@ def _decompress(compression: str, data: bytes, size: int, crc: int) -> tuple[byt
     return content, problem
 
 
+@dataclass(frozen=True)
+class _Index:
+    """Where the records of a file are, from its footer and summary: the chunks (chunk
+    indexes) and the record groups of the summary (summary offsets)."""
+
+    summary_start: int
+    records_end: int  # where the footer record ends
+    chunks: tuple[ChunkIndex, ...]
+    schemas: tuple[Schema, ...]  # the summary's, for a file whose first chunk is lost
+    channels: tuple[Channel, ...]
+    starts: tuple[int, ...]  # every offset known to start a record, sorted
+
+    def chunk_at(self, offset: int) -> ChunkIndex | None:
+        return next((c for c in self.chunks if c.chunk_start_offset == offset), None)
+
+    def chunks_in(self, start: int, end: int) -> tuple[ChunkIndex, ...]:
+        return tuple(c for c in self.chunks if start <= c.chunk_start_offset < end)
+
+    def next_record(self, offset: int) -> int:
+        """The first known record start after ``offset`` (the footer at the latest)."""
+        return next(s for s in (*self.starts, self.records_end - _FOOTER.size) if s > offset)
+
+
+_SUMMARY_KINDS: dict[int, Any] = {
+    Opcode.CHUNK_INDEX: ChunkIndex,
+    Opcode.SCHEMA: Schema,
+    Opcode.CHANNEL: Channel,
+    Opcode.SUMMARY_OFFSET: SummaryOffset,
+}
+
+
+def _index(buf: bytes) -> _Index | None:
+    """The file's footer and what its summary says, when the footer is readable; each run
+    of summary records is read from a start the footer or a summary offset gives, up to a
+    damaged record."""
+    at = len(buf) - len(MAGIC) - _FOOTER.size
+    if at < len(MAGIC) or not buf.endswith(MAGIC):
+        return None
+    opcode, length, summary_start, offsets_start, _ = _FOOTER.unpack_from(buf, at)
+    if opcode != Opcode.FOOTER or length != _FOOTER.size - _FRAME.size:
+        return None
+    if not len(MAGIC) < summary_start <= at:
+        return None  # no summary (0), or a start that cannot be
+    found: dict[int, Any] = {}  # offset -> record
+    todo = [summary_start, *([offsets_start] if summary_start < offsets_start < at else [])]
+    while todo:
+        pos = todo.pop()
+        while pos + _FRAME.size <= at and pos not in found:
+            op, n = _FRAME.unpack_from(buf, pos)
+            start = pos + _FRAME.size
+            if op not in _OPCODES or start + n > at:
+                break
+            kind = _SUMMARY_KINDS.get(op)
+            try:
+                rec = kind.read(ReadDataStream(io.BytesIO(buf[start : start + n]))) if kind else op
+            except (McapError, struct.error, UnicodeDecodeError, ValueError):
+                break  # the main pass reports the record
+            found[pos] = rec
+            if isinstance(rec, SummaryOffset) and summary_start <= rec.group_start < at:
+                todo.append(rec.group_start)
+            pos = start + n
+    recs = list(found.values())
+    chunks = tuple(r for r in recs if isinstance(r, ChunkIndex))
+    return _Index(
+        summary_start,
+        at + _FOOTER.size,
+        chunks,
+        tuple(r for r in recs if isinstance(r, Schema)),
+        tuple(r for r in recs if isinstance(r, Channel)),
+        tuple(sorted({*found, summary_start, *(c.chunk_start_offset for c in chunks)})),
+    )
+
+
 def read_log(path: str | Path) -> Log:
     """Read every recoverable message of an MCAP file (complete, truncated or damaged)."""
     p = Path(path)
@@ -423,7 +550,11 @@ def read_log(path: str | Path) -> Log:
         raise LogError(f"{p}: cannot read: {err.strerror}") from err
     if not buf.startswith(MAGIC):
         raise LogError(f"{p}: not an MCAP file (bad magic {buf[:8]!r})")
-    r = _Reading(str(p))
+    index = _index(buf)
+    r = _Reading(str(p), index)
+    if index is not None:
+        r.schemas_by_id.update((x.id, x) for x in index.schemas)
+        r.channels.update((c.id, c) for c in index.channels)
     r.frames(buf[len(MAGIC) :], len(MAGIC))
     topics_by_channel = {cid: c.topic for cid, c in r.channels.items()}
     schemas_by_topic: dict[str, SchemaInfo] = {}
@@ -447,6 +578,7 @@ def read_log(path: str | Path) -> Log:
         library=r.library,
         complete=r.complete,
         damage=tuple(r.damage),
+        closed=buf.endswith(MAGIC),
         expected_counts=expected,
     )
 
