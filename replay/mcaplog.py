@@ -116,8 +116,9 @@ class Log:
         got = self.counts()
         return {t: n - got.get(t, 0) for t, n in self.expected_counts.items() if n > got.get(t, 0)}
 
-    def report(self) -> str:
-        """What was recovered and, for a damaged file, what was lost."""
+    def report(self, t0_ns: int = 0) -> str:
+        """What was recovered and, for a damaged file, what was lost (times in s from
+        ``t0_ns``)."""
         lines = [f"{self.path}: {len(self.messages)} messages ({_counts_text(self.counts())})"]
         if not self.complete and self.closed:
             lines.append(
@@ -130,7 +131,8 @@ class Log:
         for d in self.damage:
             span = ""
             if d.t_start_ns is not None and d.t_end_ns is not None:
-                span = f", data of t = {d.t_start_ns / 1e9:.3f} .. {d.t_end_ns / 1e9:.3f} s"
+                a, b = (d.t_start_ns - t0_ns) / 1e9, (d.t_end_ns - t0_ns) / 1e9
+                span = f", data of t = {a:.3f} .. {b:.3f} s"
             lines.append(f"  at byte {d.offset}: {d.what}{span}")
         lost = self.lost()
         if lost:

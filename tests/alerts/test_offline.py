@@ -150,7 +150,9 @@ def test_cli_prints_the_scorable_json_list(make_log: MakeLog) -> None:
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    out = json.loads(done.stdout)
+    doc = json.loads(done.stdout)
+    assert doc["damage"] == {}  # a clean file
+    out = doc["alerts"]
     assert {r["kind"] for r in out} == {"stick_slip", "formation_change"}
     for r in out:
         assert set(r) >= {

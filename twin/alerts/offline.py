@@ -1,8 +1,8 @@
 """The alert node on a log: the same steps as the service, and a scorable alert list.
 
-Messages of the log (and of an estimates log with ``bit_state``) go through a validating
-``replay.codec.Decoder`` in sample-time order; rejected ones are counted, never fatal. Each
-alert instance becomes one record::
+Messages of the log (and of an estimates log with ``bit_state``) are the ones
+``replay.checked`` accepts, in sample-time order; refused ones are counted, never fatal, and
+what the files lost is reported (``damage``). Each alert instance becomes one record::
 
     {kind, id, t_raise_s, t_clear_s, severity, ss_pct, convention, evidence}
 
@@ -24,8 +24,9 @@ from pathlib import Path
 from typing import Any
 
 from replay import LogError
+from replay.checked import CheckedLog, open_checked
 from replay.codec import Decoder, Message, format_counts
-from replay.mcaplog import Log, read_log
+from replay.mcaplog import Log
 from replay.scenario import scenario_of
 from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, SURFACE
 from twin.alerts import AlertError
@@ -43,9 +44,18 @@ class OfflineResult:
     records: list[dict[str, Any]]  # one per alert instance
     counts: dict[str, dict[str, int]]  # decoder counts per topic
     t0_ns: int
+    logs: tuple[CheckedLog, ...] = ()  # the log, then the estimates log when given
 
     def report(self) -> str:
-        return format_counts(self.counts)
+        lines = [line for log in self.logs for line in log.report_lines()]
+        return "\n".join([*lines, format_counts(self.counts)])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON output: the records and what each file lost (``{}`` when clean)."""
+        out: dict[str, Any] = {"alerts": self.records}
+        for key, log in zip(("damage", "estimates_damage"), self.logs, strict=False):
+            out[key] = log.damage()
+        return out
 
 
 def log_t0_ns(log: Log) -> int:
@@ -91,23 +101,32 @@ def run_offline(
 
     Without a bit radius in ``config`` the log's rig record gives it.
     """
-    log = read_log(log_path)
-    logs = [log]
+    checked = [open_checked(log_path)]
     if estimates is not None:
-        est = read_log(estimates)
-        if not any(m.topic == BIT_STATE.name for m in est.messages):
-            raise LogError(f"{estimates}: holds no {BIT_STATE.name} messages")
-        logs.append(est)
+        checked.append(open_checked(estimates))
+        if not checked[1].of_topic(BIT_STATE.name):
+            raise LogError(f"{estimates}: holds no accepted {BIT_STATE.name} messages")
+    log = checked[0].log
     if config.bit_radius_m is None:
         config = replace(config, bit_radius_m=bit_radius_of(log))
     t0 = log_t0_ns(log)
-    decoder = Decoder(clock_ns=None)
     state = NodeState(config=config)
     alerts: list[dict[str, Any]] = []
-    for msg in decoded(logs, decoder):
+    streams = [
+        [(e.record.log_time_ns, i, e.msg) for e in c.of_topic(*INPUTS)]
+        for i, c in enumerate(checked)
+    ]
+    for _, _, msg in heapq.merge(*streams, key=lambda v: v[:2]):
         state, out = step(state, msg)
         alerts.extend(out)
-    return OfflineResult(alerts, records(alerts, t0), decoder.counts(), t0)
+    counts: dict[str, dict[str, int]] = {}
+    for c in checked:
+        for topic, n in c.counts.items():
+            if topic in INPUTS:
+                merged = counts.setdefault(topic, {})
+                for reason, k in n.items():
+                    merged[reason] = merged.get(reason, 0) + k
+    return OfflineResult(alerts, records(alerts, t0), counts, t0, tuple(checked))
 
 
 def records(alerts: list[dict[str, Any]], t0_ns: int) -> list[dict[str, Any]]:
@@ -176,4 +195,4 @@ def _formation_evidence(
 
 
 def dumps(result: OfflineResult) -> str:
-    return json.dumps(result.records, indent=1)
+    return json.dumps(result.to_dict(), indent=1)

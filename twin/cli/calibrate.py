@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
         args.validation,
         args.dt,
         args.iterations,
+        say=lambda line: print(line, file=sys.stderr),
     )
     print(result.text())
     written = result.write(args.out, args.rig_out)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -45,7 +46,9 @@ def run(args: argparse.Namespace) -> int:
     from twin.diagnose.report import write_report
     from twin.diagnose.setup import load_case
 
-    case = load_case(args.log, args.model, args.rig, args.window, args.dt)
+    case = load_case(
+        args.log, args.model, args.rig, args.window, args.dt, lambda m: print(m, file=sys.stderr)
+    )
     include = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None
     dg = run_diagnosis(
         case.meas,
@@ -61,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     data = dg.to_dict()
+    data["damage"] = case.meas.damage  # what the file lost and refused ({} when clean)
     (out / "diagnosis.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
     write_report(dg, data, out / "report.html")
     print(data["verdict"])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
         config=config,
         out=args.out,
         with_score=args.score,
+        say=lambda line: print(line, file=sys.stderr),
     )
     if scores is not None:
         print(json.dumps(scores, indent=1))

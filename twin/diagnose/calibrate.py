@@ -5,7 +5,7 @@ printing noise."""
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,16 +85,22 @@ def run_calibration(
     validation: str | None,
     dt_s: float | None,
     iterations: int = 12,
+    say: Callable[[str], None] = print,
 ) -> Calibration:
     """``twin calibrate``: fit ``names`` on the fit window; refuse what is not identifiable."""
     if not names:
         raise DiagnosisError("--fit: name at least one parameter")
-    case = load_case(log, model, rig, None, dt_s)
+    case = load_case(log, model, rig, None, dt_s, say)
     meas, chain, base = case.meas, case.chain, case.model
-    t_first, t_last = max(0.0, meas.t_start_s), meas.t_end_s
-    fw = parse_window(window, t_first, t_last) if window else (t_first, 0.5 * (t_first + t_last))
+    t_first, t_last = meas.readable_s
+    slack = meas.sample_interval_s
+    fw = (
+        parse_window(window, t_first, t_last, slack)
+        if window
+        else (t_first, 0.5 * (t_first + t_last))
+    )
     if validation:
-        vw = parse_window(validation, t_first, t_last)
+        vw = parse_window(validation, t_first, t_last, slack, "--validation")
     elif fw[1] < t_last - 1.0:
         vw = (fw[1], t_last)
     else:

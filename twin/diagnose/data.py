@@ -10,7 +10,6 @@ when the log has one (the run started from rest there), else the first sample.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ from replay.channels import (
     from_clock,
     of_topic,
 )
-from replay.mcaplog import read_log
+from replay.checked import Entry, open_checked
 from replay.scenario import ScenarioSettings, scenario_of
 from replay.topics import DOWNHOLE, META_RIG, SURFACE
 from twin.diagnose import DiagnosisError
@@ -85,10 +84,22 @@ class Measured:
     rig: LumpedChain | None = None  # the rig record of the log, when it has one
     truth_model_yaml: str | None = None  # a generated log's truth (for tests and reports)
     notes: tuple[str, ...] = field(default=())
+    damage: dict[str, Any] = field(default_factory=dict)  # ``CheckedLog.damage()`` of the file
+    damage_report: tuple[str, ...] = ()  # its lines for stderr
 
     @property
     def t_end_s(self) -> float:
         return max(float(s.t_s[-1]) for s in self.channels.values())
+
+    @property
+    def readable_s(self) -> tuple[float, float]:
+        """The span windows may take: the measured channels, from time 0 on."""
+        return max(0.0, self.t_start_s), self.t_end_s
+
+    @property
+    def sample_interval_s(self) -> float:
+        """The longest median sample interval of the channels (the slack of a window)."""
+        return max(float(np.median(np.diff(s.t_s))) for s in self.channels.values())
 
     @property
     def t_start_s(self) -> float:
@@ -103,11 +114,11 @@ def _clock(settings: ScenarioSettings | None, stream: str) -> tuple[float, float
 
 
 def _columns(
-    messages: list[Any], signals: tuple[Signal, ...], t0_ns: int, clock: tuple[float, float]
+    messages: list[Entry], signals: tuple[Signal, ...], t0_ns: int, clock: tuple[float, float]
 ) -> dict[Signal, Series]:
     """Per signal: the samples where it is a number, on the common clock (s), wire units."""
-    rows = [json.loads(m.data) for m in messages]
-    stamps = np.array([m.log_time_ns - t0_ns for m in messages], dtype=np.int64)
+    rows = [e.msg.fields for e in messages]
+    stamps = np.array([e.record.log_time_ns - t0_ns for e in messages], dtype=np.int64)
     t = from_clock(stamps * 1e-9, *clock)
     out: dict[Signal, Series] = {}
     for s in signals:
@@ -157,13 +168,15 @@ def _phi(s: Series) -> Series:
 
 
 def load_measured(path: str | Path, torque_source: str | None = None) -> Measured:
-    """Read an MCAP log (``replay.mcaplog.read_log``) into measured channels and inputs.
+    """Read an MCAP log (``replay.checked.open_checked``: its accepted messages) into
+    measured channels and inputs.
 
     ``torque_source`` names the model channel the downhole torque is compared with
     (``tob_nm`` or ``downhole_torque_nm``); by default the log's scenario record says, else
     a lumped rig (a lab rig with its sensor at the bit) means ``tob_nm``.
     """
-    log = read_log(path)
+    checked = open_checked(path)
+    log = checked.log
     meta = log.metadata
     scenario = scenario_of(log)
     settings = scenario.settings if scenario is not None else None
@@ -173,12 +186,11 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
             rig = parse_rig(meta[META_RIG]["text"], f"{path}: metadata rig")
         except EXPECTED_ERRORS:
             rig = None
-    surface_msgs = log.of_topic(SURFACE.name)
-    downhole_msgs = log.of_topic(DOWNHOLE.name)
+    surface_msgs = checked.of_topic(SURFACE.name)
+    downhole_msgs = checked.of_topic(DOWNHOLE.name)
     if not surface_msgs and not downhole_msgs:
-        raise DiagnosisError(f"{path}: no surface or downhole messages")
-    first = min(m.log_time_ns for m in (*surface_msgs, *downhole_msgs))
-    t0_ns = int(settings.t0_ns if settings is not None else first)
+        raise DiagnosisError(f"{path}: no accepted surface or downhole messages")
+    t0_ns = checked.t0_ns
     cols = {
         **_columns(surface_msgs, of_topic(SURFACE.name), t0_ns, _clock(settings, SURFACE.name)),
         **_columns(downhole_msgs, of_topic(DOWNHOLE.name), t0_ns, _clock(settings, DOWNHOLE.name)),
@@ -217,4 +229,6 @@ def load_measured(path: str | Path, torque_source: str | None = None) -> Measure
         phi_bit=_phi(si[BIT_SPEED]) if BIT_SPEED in si else None,
         rig=rig,
         truth_model_yaml=scenario.truth_model if scenario is not None else None,
+        damage=checked.damage(),
+        damage_report=tuple(checked.report_lines()),
     )

@@ -54,8 +54,16 @@ class Windows:
         }
 
 
-def parse_window(text: str | None, t_first_s: float, t_last_s: float) -> tuple[float, float]:
-    """``S:E`` in seconds of log time (either side may be empty), clipped to the log."""
+def parse_window(
+    text: str | None,
+    t_first_s: float,
+    t_last_s: float,
+    slack_s: float = 0.0,
+    flag: str = "--window",
+) -> tuple[float, float]:
+    """``S:E`` in seconds of log time (either side may be empty) inside the readable data
+    ``t_first_s..t_last_s``; a side reaching more than ``slack_s`` (a sample interval)
+    beyond it is an error naming the readable span, a side within it is clipped."""
     if not text:
         return t_first_s, t_last_s
     start, sep, end = text.partition(":")
@@ -66,6 +74,11 @@ def parse_window(text: str | None, t_first_s: float, t_last_s: float) -> tuple[f
         e = float(end) if end.strip() else t_last_s
     except ValueError:
         raise DiagnosisError(f"--window {text!r}: S and E must be numbers of seconds") from None
+    if s < t_first_s - slack_s or e > t_last_s + slack_s:
+        raise DiagnosisError(
+            f"{flag} {text!r}: reaches beyond the readable data of the log, "
+            f"t = {t_first_s:g} .. {t_last_s:g} s (what the file lost is said above)"
+        )
     s, e = max(s, t_first_s), min(e, t_last_s)
     if not e > s:
         raise DiagnosisError(

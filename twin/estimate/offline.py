@@ -8,18 +8,17 @@ resolution) and the downhole tool's clock offset and drift against the surface c
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from replay import codec
 from replay.channels import modelled, top_speed_reference_rpm
-from replay.mcaplog import Log, LogWriter, read_log
+from replay.checked import CheckedLog, check_log, open_checked
+from replay.mcaplog import Log, LogWriter
 from replay.scenario import ScenarioSettings, scenario_of
 from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
 from twin.estimate import EstimationError
@@ -94,27 +93,26 @@ class Run:
     smoother_lag_s: float
 
 
+def _checked(log: Log | CheckedLog) -> CheckedLog:
+    return log if isinstance(log, CheckedLog) else check_log(log)
+
+
 def run_log(
-    log: Log,
+    log: Log | CheckedLog,
     model: Model,
     config: FilterConfig,
     chain: LumpedChain | None = None,
     out: str | Path | None = None,
 ) -> Run:
-    """Estimate over a log in publication order; optionally write the estimates."""
-    chain = chain or chain_of_log(log)
+    """Estimate over a log in publication order (its accepted messages, ``replay.checked``);
+    optionally write the estimates."""
+    checked = _checked(log)
+    chain = chain or chain_of_log(checked.log)
     est = Estimator(chain, model, config)
-    decoder = codec.Decoder(clock_ns=None)
     estimates: list[BitEstimate] = []
     smoothed: list[SmoothedEstimate] = []
-    topics = {SURFACE.name, DOWNHOLE.name}
-    for m in log.in_time_order():
-        if m.topic not in topics:
-            continue
-        msg = decoder.decode(m.topic, m.data)
-        if isinstance(msg, codec.Reject):
-            continue
-        step = est.push(msg)
+    for e in checked.of_topic(SURFACE.name, DOWNHOLE.name):
+        step = est.push(e.msg)
         estimates += step.estimates
         smoothed += step.smoothed
     step = est.finish()
@@ -122,12 +120,12 @@ def run_log(
     smoothed += step.smoothed
     resolved = est.filter.resolves(est.state)
     if out is not None:
-        _write(out, log, est, estimates, smoothed, decoder, resolved)
+        _write(out, checked, est, estimates, smoothed, resolved)
     return Run(
         tuple(estimates),
         tuple(smoothed),
         dict(est.counters),
-        decoder.counts(),
+        checked.counts,
         resolved,
         est.smoother_lag_s,
     )
@@ -135,13 +133,13 @@ def run_log(
 
 def _write(
     out: str | Path,
-    log: Log,
+    checked: CheckedLog,
     est: Estimator,
     estimates: Sequence[BitEstimate],
     smoothed: Sequence[SmoothedEstimate],
-    decoder: codec.Decoder,
     resolved: bool,
 ) -> None:
+    log = checked.log
     name = est.model.name
     with LogWriter(out) as w:
         for key in ("rig", "scenario"):
@@ -160,7 +158,7 @@ def _write(
                     SERVICE,
                     estimates[-1].t_ns,
                     est.counters,
-                    decoder.counts(),
+                    checked.counts,
                     resolved,
                     est.filter.travel_s,
                     est.state.surface_interval_s,
@@ -172,8 +170,8 @@ def _write(
 # ----------------------------------------------------------------------- scoring
 
 
-def _truth(log: Log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    rows = [json.loads(m.data) for m in log.of_topic(TRUTH.name)]
+def _truth(log: CheckedLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = [e.msg for e in log.of_topic(TRUTH.name)]
     if not rows:
         raise EstimationError(f"{log.path}: no truth topic to score against")
     t = np.array([r["t_ns"] for r in rows], dtype=np.int64)
@@ -182,9 +180,8 @@ def _truth(log: Log) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, bit, tob
 
 
-def _srpm(log: Log) -> float:
-    rows = [json.loads(m.data) for m in log.of_topic(SURFACE.name)]
-    vals = [top_speed_reference_rpm(r) for r in rows]
+def _srpm(log: CheckedLog) -> float:
+    vals = [top_speed_reference_rpm(e.msg.fields) for e in log.of_topic(SURFACE.name)]
     n = len(vals)
     tail = np.array(vals[n // 10 :], dtype=float)  # past the start-up ramp
     return float(np.mean(np.abs(tail))) if tail.size else math.nan
@@ -220,11 +217,13 @@ def _metrics(
     return out
 
 
-def score(run: Run, log: Log, skip_s: float = 10.0) -> dict[str, Any]:
+def score(run: Run, log: Log | CheckedLog, skip_s: float = 10.0) -> dict[str, Any]:
     """RMSE and 2-sigma coverage against ``truth``, overall and per mode, for the filter
-    (``realtime``) and the smoother (``smoothed``); the first ``skip_s`` are left out."""
-    truth = _truth(log)
-    srpm = _srpm(log)
+    (``realtime``) and the smoother (``smoothed``); the first ``skip_s`` are left out;
+    ``damage`` is what the file lost (``replay.checked``, ``{}`` for a clean file)."""
+    checked = _checked(log)
+    truth = _truth(checked)
+    srpm = _srpm(checked)
     start = truth[0][0] + int(skip_s * 1e9)
     result: dict[str, Any] = {
         "srpm": srpm,
@@ -232,6 +231,7 @@ def score(run: Run, log: Log, skip_s: float = 10.0) -> dict[str, Any]:
         "stick_slip_resolved": run.resolved,
         "smoother_lag_s": run.smoother_lag_s,
         "reinitializations": int(run.counters.get("reinit", 0)),
+        "damage": checked.damage(),
     }
     for label, items in (("realtime", run.estimates), ("smoothed", run.smoothed)):
         rows = [e for e in items if e.t_ns >= start]
@@ -257,8 +257,14 @@ def estimate_file(
     config: FilterConfig | None = None,
     out: str | Path | None = None,
     with_score: bool = False,
+    say: Callable[[str], None] = print,
 ) -> tuple[Run, dict[str, Any] | None]:
-    log = read_log(path)
-    cfg = config_for_log(log, config or FilterConfig())
-    run = run_log(log, model, cfg, chain, out)
-    return run, score(run, log) if with_score else None
+    """``twin estimate``: what the file lost goes to ``say`` first (``replay.checked``)."""
+    checked = open_checked(path)
+    for line in checked.report_lines():
+        say(line)
+    if not checked.of_topic(SURFACE.name, DOWNHOLE.name):
+        raise EstimationError(f"{path}: no accepted surface or downhole message to estimate on")
+    cfg = config_for_log(checked.log, config or FilterConfig())
+    run = run_log(checked, model, cfg, chain, out)
+    return run, score(run, checked) if with_score else None

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from replay.mcaplog import read_log
+from replay.checked import open_checked
 from replay.recorder import RECORDER_SERVICE
 from replay.topics import ALERT, BIT_STATE
 from replay.zenoh_io import free_endpoint
@@ -104,9 +104,12 @@ class Up:
         else:
             log_path = s.log
             self.say(f"log: {log_path}")
-        log = read_log(log_path)
-        if not log.messages:
-            raise UpError(f"{log_path}: the log holds no message")
+        checked = open_checked(log_path)
+        for line in checked.report_lines():
+            self.say(line)
+        log = checked.log
+        if not checked.entries:
+            raise UpError(f"{log_path}: the log holds no accepted message")
         rig, model = rig_and_model(log, s.rig, s.model, self.run_dir)
         self.rig, self.model = rig, model
         ep = free_endpoint()
@@ -119,7 +122,7 @@ class Up:
         counts = log.counts()
         inputs = counts.get("surface", 0) + counts.get("downhole", 0)
         queue = ["--queue-size", str(max(2000, inputs))] if s.rate == "max" else []
-        times = [m.log_time_ns for m in log.messages]
+        times = [e.record.log_time_ns for e in checked.entries]  # an outlier does not count
         span_s = (max(times) - min(times)) / 1e9
         self._settle_timeout_s = SETTLE_TIMEOUT_S + (span_s / 10 if s.rate == "max" else 0.0)
         # The three start together (each one imports the numerical stack), then all are
@@ -238,7 +241,10 @@ class Up:
             return
         rec = files[-1]
         self.recording = rec
-        log = read_log(rec)
+        checked = open_checked(rec)
+        for line in checked.report_lines():
+            self.say(line)
+        log = checked.log
         counts = ", ".join(f"{t} {n}" for t, n in sorted(log.counts().items()))
         self.say(f"recording: {rec} ({counts})")
         for topic in (BIT_STATE.name, ALERT.name):
