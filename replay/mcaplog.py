@@ -26,7 +26,15 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, ChunkIndex, Metadata, Schema, Statistics, SummaryOffset
+from mcap.records import (
+    Channel,
+    ChunkIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 from mcap.records import Message as McapMessage
 from mcap.writer import CompressionType, Writer
 
@@ -498,6 +506,7 @@ _SUMMARY_KINDS: dict[int, Any] = {
     Opcode.SCHEMA: Schema,
     Opcode.CHANNEL: Channel,
     Opcode.SUMMARY_OFFSET: SummaryOffset,
+    Opcode.METADATA_INDEX: MetadataIndex,
 }
 
 
@@ -539,7 +548,16 @@ def _index(buf: bytes) -> _Index | None:
         chunks,
         tuple(r for r in recs if isinstance(r, Schema)),
         tuple(r for r in recs if isinstance(r, Channel)),
-        tuple(sorted({*found, summary_start, *(c.chunk_start_offset for c in chunks)})),
+        tuple(
+            sorted(
+                {
+                    *found,
+                    summary_start,
+                    *(c.chunk_start_offset for c in chunks),
+                    *(r.offset for r in recs if isinstance(r, MetadataIndex)),
+                }
+            )
+        ),
     )
 
 

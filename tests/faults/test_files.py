@@ -1,0 +1,204 @@
+"""Damaged files at each record type: what ``read_log`` recovers and reports, and what
+``twin estimate --score`` and ``twin alerts --offline --json`` say on stderr and in their
+JSON, run as real subprocesses on a real generated log (bounded timeouts)."""
+
+from __future__ import annotations
+
+import json
+import struct
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from mcap.opcode import Opcode
+
+from replay import LogError
+from replay.checked import OUTLIER_TIME, open_checked
+from replay.mcaplog import LogWriter, read_log
+from twin.data import model_path
+from twin.generator import GenerateSettings, generate
+
+TIMEOUT_S = 180.0
+
+
+@pytest.fixture(scope="module")
+def chunked(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """6 s of the field scenario (``twin generate``), rewritten as the recorder writes: a
+    chunk per second of data, so a damaged chunk loses about a second."""
+    d = tmp_path_factory.mktemp("files")
+    generate(GenerateSettings("field", duration_s=6.0, seed=3), d / "gen.mcap")
+    log = read_log(d / "gen.mcap")
+    out = d / "chunked.mcap"
+    with LogWriter(out, max_chunk_s=1.0, schemas_by_topic=log.schemas) as w:
+        for name, data in log.metadata.items():
+            w.add_metadata(name, data)
+        for m in log.messages:
+            w.write(m.topic, m.log_time_ns, m.data, publish_time_ns=m.publish_time_ns)
+    return out
+
+
+def _records(buf: bytes) -> list[tuple[int, int]]:
+    """(offset, opcode) of the top-level records."""
+    out, pos = [], 8
+    while pos + 9 <= len(buf):
+        op, n = struct.unpack_from("<BQ", buf, pos)
+        out.append((pos, op))
+        pos += 9 + n
+    return out
+
+
+def _at(buf: bytes, op: int, k: int = 0) -> int:
+    return [o for o, p in _records(buf) if p == op][k]
+
+
+def _garbage(buf: bytes, at: int, n: int) -> bytes:
+    b = bytearray(buf)
+    b[at : at + n] = bytes((i * 37 + 11) % 256 for i in range(n))
+    return bytes(b)
+
+
+def _bad_messages(src: Path, dst: Path) -> None:
+    """The log with an invalid payload and a surface sample 1e6 s ahead, mid-stream."""
+    log = read_log(src)
+    surface = log.of_topic("surface")
+    with LogWriter(dst, max_chunk_s=1.0, schemas_by_topic=log.schemas) as w:
+        for name, data in log.metadata.items():
+            w.add_metadata(name, data)
+        for m in log.messages:
+            w.write(m.topic, m.log_time_ns, m.data)
+            if m is surface[len(surface) // 2]:
+                fields = json.loads(m.data)
+                fields["t_ns"] += 10**15
+                w.write("surface", m.log_time_ns + 1, b'{"t_ns": 1, "rpm": ')
+                w.write("surface", fields["t_ns"], json.dumps(fields).encode())
+
+
+FAULTS: dict[str, Callable[[bytes], bytes]] = {
+    "header": lambda b: _garbage(b, 8, 33),
+    "schema (summary)": lambda b: _garbage(b, _at(b, Opcode.SCHEMA), 40),
+    "channel (summary)": lambda b: _garbage(b, _at(b, Opcode.CHANNEL), 40),
+    "chunk header": lambda b: _garbage(b, _at(b, Opcode.CHUNK, 3), 60),
+    "chunk body (garbage)": lambda b: _garbage(b, _at(b, Opcode.CHUNK, 3) + 400, 512),
+    "chunk CRC": lambda b: _garbage(b, _at(b, Opcode.CHUNK, 3) + 9 + 24, 4),
+    "message index": lambda b: _garbage(b, _at(b, Opcode.MESSAGE_INDEX, 4), 30),
+    "statistics": lambda b: _garbage(b, _at(b, Opcode.STATISTICS), 40),
+    "footer": lambda b: _garbage(b, _at(b, Opcode.FOOTER), 29),
+    "cut at 50 %": lambda b: b[: len(b) // 2],
+}
+
+
+def _twin(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "twin", *args],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        check=False,
+    )
+
+
+def _commands(path: Path) -> tuple[subprocess.CompletedProcess[str], ...]:
+    model = str(model_path("field-model1"))
+    est = _twin("estimate", str(path), "--model", model, "--score")
+    alerts = _twin("alerts", "--offline", str(path), "--json")
+    for done in (est, alerts):
+        assert "Traceback" not in done.stderr, done.stderr
+    return est, alerts
+
+
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_damaged_file(
+    fault: str, chunked: Path, tmp_path: Path, fault_row: Callable[..., None]
+) -> None:
+    clean = read_log(chunked)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(FAULTS[fault](chunked.read_bytes()))
+    log = read_log(bad)
+    lost = sum(clean.counts().values()) - sum(log.counts().values())
+    assert lost >= 0 and log.messages
+    damaged = log.damage or not log.complete or log.lost()
+    assert damaged, log.report()
+    if fault == "chunk header":  # the chunk itself, with its times; the footer still read
+        assert log.complete and "chunk header overwritten" in log.report()
+        assert log.damage[0].t_start_ns is not None and sum(log.lost().values()) == lost > 0
+    est, alerts = _commands(bad)
+    assert est.returncode == 0 and alerts.returncode == 0, est.stderr + alerts.stderr
+    score, listed = json.loads(est.stdout), json.loads(alerts.stdout)
+    for doc, done in ((score, est), (listed, alerts)):
+        assert doc["damage"]["file"] == str(bad), done.stdout
+        assert str(bad) in done.stderr and "readable data" in done.stderr
+    problems = score["damage"]["problems"]
+    times = [(p["t_start_s"], p["t_end_s"]) for p in problems if p["t_start_s"] is not None]
+    where = ", ".join(f"t = {a:.1f}-{b:.1f} s" for a, b in times) or "no time range"
+    fault_row(
+        f"file: {fault}",
+        f"{lost} of {sum(clean.counts().values())} messages ({where})",
+        f"read_log: {len(log.damage)} damaged part(s), complete={log.complete}; estimate and "
+        f"alerts: stderr and JSON damage entry",
+        f"exit {est.returncode}/{alerts.returncode}, readable {score['damage']['readable_s']}",
+    )
+
+
+def test_bad_magic_is_a_clear_error(chunked: Path, tmp_path: Path, fault_row) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(_garbage(chunked.read_bytes(), 0, 8))
+    with pytest.raises(LogError, match="not an MCAP file"):
+        read_log(bad)
+    est, alerts = _commands(bad)
+    assert est.returncode != 0 and alerts.returncode != 0
+    assert "not an MCAP file" in est.stderr and "not an MCAP file" in alerts.stderr
+    fault_row(
+        "file: magic",
+        "everything (not read as MCAP)",
+        "error naming the file: not an MCAP file",
+        f"exit {est.returncode}/{alerts.returncode}, nothing written",
+    )
+
+
+def test_damaged_metadata_loses_the_rig_record(chunked: Path, tmp_path: Path, fault_row) -> None:  # type: ignore[no-untyped-def]
+    buf = chunked.read_bytes()
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(_garbage(buf, _at(buf, Opcode.METADATA, 0) + 9 + 4, 20))
+    log = read_log(bad)
+    assert "rig" not in log.metadata and any("METADATA" in d.what for d in log.damage)
+    est, alerts = _commands(bad)
+    assert est.returncode != 0 and "no rig record" in est.stderr  # nothing to build on
+    assert "METADATA" in est.stderr
+    assert alerts.returncode == 0 and json.loads(alerts.stdout)["damage"]["problems"]
+    fault_row(
+        "file: metadata (rig record)",
+        "the rig record",
+        "read_log: unreadable METADATA; estimate: error asking for --rig",
+        f"estimate exit {est.returncode}, alerts exit {alerts.returncode} with damage",
+    )
+
+
+def test_invalid_and_future_messages_are_refused(
+    chunked: Path, tmp_path: Path, fault_row: Callable[..., None]
+) -> None:
+    bad = tmp_path / "bad.mcap"
+    _bad_messages(chunked, bad)
+    checked = open_checked(bad)
+    assert checked.refused() == {"surface": {"malformed": 1, OUTLIER_TIME: 1}}
+    span = checked.readable_s()
+    assert span is not None and span[1] < 10.0  # the outlier gives the log no span
+    est, alerts = _commands(bad)
+    assert est.returncode == 0 and alerts.returncode == 0, est.stderr + alerts.stderr
+    for done in (est, alerts):
+        assert json.loads(done.stdout)["damage"]["refused"] == checked.refused()
+        assert "refused 2 messages" in done.stderr
+    fault_row(
+        "file: an invalid payload and a sample 1e6 s ahead",
+        "the 2 messages",
+        "refused, counted per topic and reason (stderr, JSON damage.refused)",
+        f"exit {est.returncode}/{alerts.returncode}, readable span {span[1]:.1f} s",
+    )
+
+
+def test_clean_file_has_an_empty_damage_entry(chunked: Path) -> None:
+    est, alerts = _commands(chunked)
+    assert est.returncode == 0 and alerts.returncode == 0
+    assert json.loads(est.stdout)["damage"] == {} == json.loads(alerts.stdout)["damage"]
+    assert "readable data" not in est.stderr + alerts.stderr
