@@ -178,6 +178,15 @@ def parse(topic: str, data: bytes | str) -> Message | Reject:
     return parsed if isinstance(parsed, Reject) else _validated(topic, *parsed)
 
 
+def future_reject(msg: Message, now_ns: int, max_future_ns: int) -> Reject | None:
+    """The ``future`` reject of a message stamped more than ``max_future_ns`` after
+    ``now_ns`` (the receiver's clock), else None."""
+    ahead = msg.t_ns - now_ns
+    if ahead <= max_future_ns:
+        return None
+    return Reject(msg.topic, FUTURE, f"{msg.topic}: t_ns {msg.t_ns} is {ahead / 1e9:.1f} s ahead")
+
+
 class Decoder:
     """Validating decoder for the streams of one consumer, with counted rejects.
 
@@ -230,11 +239,9 @@ class Decoder:
                 f"the last accepted sample",
             )
         if self._clock_ns is not None:
-            ahead = msg.t_ns - self._clock_ns()
-            if ahead > self._max_future_ns:
-                return Reject(
-                    msg.topic, FUTURE, f"{msg.topic}: t_ns {msg.t_ns} is {ahead / 1e9:.1f} s ahead"
-                )
+            ahead = future_reject(msg, self._clock_ns(), self._max_future_ns)
+            if ahead is not None:
+                return ahead
         self._last_ns[stream] = msg.t_ns
         return msg
 

@@ -4,11 +4,14 @@ every intact message of a truncated or damaged file and says what was lost.
 Layout of the logs the project writes: one channel per topic (topic = message name), the
 schema of the topic (encoding ``jsonschema``), messages encoded ``json`` whose ``log_time``
 is the sample time ``t_ns``, zstd-compressed chunks, and metadata records ``rig`` and
-``scenario`` (see ``replay.topics``). The reader holds the whole file in memory.
+``scenario`` (see ``replay.topics``). A recording's ``quarantine`` topic (samples the
+recorder refused) is read apart from the data (``Log.quarantined``), so no reader takes it
+for data. The reader holds the whole file in memory.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import struct
@@ -32,7 +35,13 @@ from mcap.writer import CompressionType, Writer
 
 import schemas
 from replay import LogError, codec
-from replay.topics import MESSAGE_ENCODING, SCHEMA_ENCODING, SCHEMA_VERSION, TOPICS
+from replay.topics import (
+    LOG_TOPICS,
+    MESSAGE_ENCODING,
+    QUARANTINE,
+    SCHEMA_ENCODING,
+    SCHEMA_VERSION,
+)
 
 MAGIC = b"\x89MCAP0\r\n"
 LIBRARY = f"drill-twin {version('drill-twin')}"
@@ -52,9 +61,9 @@ class SchemaInfo:
     @classmethod
     def for_topic(cls, topic: str) -> SchemaInfo:
         """The project's own schema of a topic (from ``schemas/``)."""
-        if topic not in TOPICS:
-            raise LogError(f"no schema for topic {topic!r} (known: {', '.join(TOPICS)})")
-        name = TOPICS[topic].schema_name
+        if topic not in LOG_TOPICS:
+            raise LogError(f"no schema for topic {topic!r} (known: {', '.join(LOG_TOPICS)})")
+        name = LOG_TOPICS[topic].schema_name
         text = json.dumps(schemas.load(name), indent=1, ensure_ascii=False)
         return cls(name, SCHEMA_ENCODING, text.encode("utf-8"), MESSAGE_ENCODING)
 
@@ -83,13 +92,14 @@ class Log:
     """Everything read from one MCAP file."""
 
     path: str
-    messages: tuple[LogMessage, ...]  # in file order
+    messages: tuple[LogMessage, ...]  # in file order, the quarantine topic apart
     schemas: Mapping[str, SchemaInfo]
     metadata: Mapping[str, Mapping[str, str]]
     library: str
     complete: bool  # the file ends with its footer
     damage: tuple[Damage, ...] = ()
     expected_counts: Mapping[str, int] | None = None  # from the summary, when there is one
+    quarantined: tuple[LogMessage, ...] = ()  # a recording's refused samples (not data)
 
     def counts(self) -> dict[str, int]:
         return dict(Counter(m.topic for m in self.messages))
@@ -107,12 +117,14 @@ class Log:
         """Messages the summary announces but the file did not yield, per topic."""
         if self.expected_counts is None:
             return {}
-        got = self.counts()
+        got = self.counts() | ({QUARANTINE.name: len(self.quarantined)} if self.quarantined else {})
         return {t: n - got.get(t, 0) for t, n in self.expected_counts.items() if n > got.get(t, 0)}
 
     def report(self) -> str:
         """What was recovered and, for a damaged file, what was lost."""
         lines = [f"{self.path}: {len(self.messages)} messages ({_counts_text(self.counts())})"]
+        if self.quarantined:
+            lines.append(f"  {len(self.quarantined)} samples the recorder refused (quarantine)")
         if not self.complete:
             lines.append(
                 "  the file has no footer (writer did not close it); recovered what it holds"
@@ -166,6 +178,7 @@ class LogWriter:
         self._chunk_start_ns: dict[str, int] = {}  # per topic, its first time in the chunk
         self._chunk_opened_s = 0.0
         self.counts: Counter[str] = Counter()
+        self.pending: Counter[str] = Counter()  # messages of the open chunk, per topic
         self._closed = False
 
     def __enter__(self) -> LogWriter:
@@ -216,6 +229,7 @@ class LogWriter:
             self._chunk_opened_s = time.monotonic()
         self._chunk_start_ns.setdefault(topic, log_time_ns)
         self.counts[topic] += 1
+        self.pending[topic] += 1
 
     def write_fields(self, topic: str, fields: Mapping[str, Any]) -> None:
         """Encode (validating) and write a message at its own sample time."""
@@ -225,6 +239,7 @@ class LogWriter:
         """Close the open chunk and hand everything written to the operating system."""
         self._writer.flush()
         self._chunk_start_ns = {}
+        self.pending = Counter()
 
     def flush_idle(self, max_age_s: float) -> None:
         """Close the open chunk if it has been open for ``max_age_s`` of wall time."""
@@ -237,7 +252,18 @@ class LogWriter:
         self._closed = True
         try:
             self._writer.finish()
+            self.pending = Counter()
         finally:
+            self._file.close()
+
+    def abandon(self) -> None:
+        """Close the file as it stands after a failed write, without a summary: what reached
+        the disk stays readable by ``read_log``; the open chunk is lost (``pending``)."""
+        if self._closed:
+            return
+        self._closed = True
+        # Its buffer cannot be written either: that is the failure already reported.
+        with contextlib.suppress(OSError):
             self._file.close()
 
 
@@ -425,6 +451,8 @@ def read_log(path: str | Path) -> Log:
         raise LogError(f"{p}: not an MCAP file (bad magic {buf[:8]!r})")
     r = _Reading(str(p))
     r.frames(buf[len(MAGIC) :], len(MAGIC))
+    data = tuple(m for m in r.messages if m.topic != QUARANTINE.name)
+    quarantined = tuple(m for m in r.messages if m.topic == QUARANTINE.name)
     topics_by_channel = {cid: c.topic for cid, c in r.channels.items()}
     schemas_by_topic: dict[str, SchemaInfo] = {}
     for c in r.channels.values():
@@ -441,13 +469,14 @@ def read_log(path: str | Path) -> Log:
             expected[topic] = expected.get(topic, 0) + n
     return Log(
         path=str(p),
-        messages=tuple(r.messages),
+        messages=data,
         schemas=schemas_by_topic,
         metadata=r.metadata,
         library=r.library,
         complete=r.complete,
         damage=tuple(r.damage),
         expected_counts=expected,
+        quarantined=quarantined,
     )
 
 
@@ -457,7 +486,7 @@ def repair(src: str | Path, dst: str | Path) -> Log:
     with LogWriter(dst, schemas_by_topic=log.schemas) as w:
         for name, data in log.metadata.items():
             w.add_metadata(name, data)
-        for m in log.messages:
+        for m in (*log.messages, *log.quarantined):
             w.write(
                 m.topic,
                 m.log_time_ns,

@@ -1,8 +1,15 @@
 """Recording of a rig's Zenoh traffic (``drill/<rig-id>/**``) to MCAP files.
 
-Each sample is written as received, with its topic's schema, ``log_time`` = its ``t_ns``
-(the receive time when the payload is not a valid message; such samples are counted),
-``publish_time`` = receive time and ``sequence`` = the replay's sequence number. Loss is
+Each valid sample is written as received, with its topic's schema, ``log_time`` = its
+``t_ns``, ``publish_time`` = receive time and ``sequence`` = the replay's sequence number.
+A sample is valid when ``replay.codec.parse`` accepts it and its time is plausible: at most
+``max_future_s`` ahead of the receive clock (the codec's ``future`` rule) and at most
+``max_before_s`` before the first valid sample of its topic in the open file
+(``before_log``). Duplicate times and steps back within that bound are recorded: a replay
+run again or a delayed stream makes them, and the consumers' decoders judge them. Any other
+sample goes to the ``quarantine`` topic of the same file, never onto its data topic: its
+payload (base64), key, topic, reason and detail, at ``log_time`` = receive time; it is
+counted per topic and reason (``rejected_<reason>_<topic>`` in the health). Loss is
 bounded on a crash: a chunk is closed once it spans ``max_chunk_s`` of data or has been
 open that long, and closed chunks go to the operating system at once, so a SIGKILL loses at
 most the open chunk and leaves a file ``replay.mcaplog.read_log`` recovers. SIGTERM/SIGINT
@@ -14,13 +21,23 @@ Sequence numbers (``replay.sequence``, per key) reveal lost samples; the replay'
 health message (``replay.player``) also reveals a lost tail. The recorder runs on
 ``replay.service``: while it runs it holds the liveliness token
 ``drill/<rig-id>/alive/recorder`` and publishes its counts on ``drill/<rig-id>/health/recorder``
-every ``health_every_s`` (received, lost and invalid per topic, files; not recorded itself, so
+every ``health_every_s`` (received, lost and rejected per topic, files; not recorded itself, so
 a file opens with the first sample from the rig); at a stop it writes everything queued.
+
+A write that fails (a full disk: ENOSPC, EFBIG) does not stop the recorder: it says so on
+stderr and in its health (status ``failed`` while it cannot write), abandons the file as it
+stands (readable up to the failed chunk), counts every sample it could not write
+(``dropped_unwritten_<topic>``: the open chunk and what arrives until writing works again)
+and tries a new file every ``retry_s``; a recorder that could not write everything exits
+non-zero at its stop. An operator frees the disk and the recording resumes by itself.
 """
 
 from __future__ import annotations
 
+import base64
+import functools
 import json
+import sys
 import threading
 import time
 from collections import Counter
@@ -37,9 +54,21 @@ from replay.mcaplog import LogWriter
 from replay.player import REPLAY_SERVICE
 from replay.sequence import SequenceTracker
 from replay.service import Runtime, ServiceSettings, Worker
-from replay.topics import HEALTH, decode_seq, key, meta_key, rig_keys, topic_of_key
+from replay.topics import (
+    HEALTH,
+    QUARANTINE,
+    decode_seq,
+    key,
+    meta_key,
+    rig_keys,
+    topic_of_key,
+)
 
 RECORDER_SERVICE = "recorder"
+# Reason of a sample stamped too long before its topic's first sample in the file: with it
+# the file would span that much time more than its data (the consumers step through spans).
+BEFORE_LOG = "before_log"
+DEFAULT_MAX_BEFORE_S = 300.0
 
 
 @dataclass(frozen=True)
@@ -50,6 +79,9 @@ class RecordSettings:
     max_chunk_s: float = 1.0
     meta_timeout_s: float = 30.0
     health_every_s: float = 1.0
+    max_future_s: float = codec.DEFAULT_MAX_FUTURE_S
+    max_before_s: float = DEFAULT_MAX_BEFORE_S
+    retry_s: float = 5.0  # after a failed write, the next try of a new file
 
     def __post_init__(self) -> None:
         if not self.rotate_s > 0:
@@ -61,7 +93,9 @@ class RecordReport:
     files: tuple[str, ...]
     received: dict[str, int]
     lost: dict[str, int]  # sequence gaps + missed start + lost tail, per topic
-    invalid: dict[str, dict[str, int]]
+    quarantined: dict[str, dict[str, int]]  # per topic and reason
+    unwritten: dict[str, int] = field(default_factory=dict)  # write errors, per MCAP topic
+    write_error: str = ""  # the last one
     duplicates: int = 0
     unsequenced: int = 0
     foreign: int = 0
@@ -83,15 +117,31 @@ class RecordReport:
                 else ""
             ),
         ]
-        bad = sum(sum(r.values()) for r in self.invalid.values())
+        bad = sum(sum(r.values()) for r in self.quarantined.values())
         if bad:
-            lines.append(f"invalid payloads recorded as received: {bad}: {self.invalid}")
+            lines.append(
+                f"quarantined {bad} (not on their data topic): "
+                + "; ".join(
+                    f"{t} " + ", ".join(f"{r} {n}" for r, n in sorted(c.items()))
+                    for t, c in sorted(self.quarantined.items())
+                )
+            )
+        unwritten = sum(self.unwritten.values())
+        if unwritten:
+            lines.append(
+                f"not written {unwritten} ({_counts(self.unwritten)}); "
+                f"last write error: {self.write_error}"
+            )
         if self.duplicates or self.unsequenced or self.foreign:
             lines.append(
                 f"duplicates {self.duplicates}, without sequence number {self.unsequenced}, "
                 f"outside the contract {self.foreign}"
             )
         return "\n".join(lines)
+
+
+def _counts(counts: dict[str, int]) -> str:
+    return ", ".join(f"{t} {n}" for t, n in sorted(counts.items()))
 
 
 @dataclass(frozen=True)
@@ -117,6 +167,7 @@ class Recorder(Worker):
         self._session = session
         self._s = settings
         self._say = say
+        self._warn = functools.partial(print, file=sys.stderr, flush=True)
         self._inbox: Inbox[_Sample | _MetaReply] = Inbox()  # unbounded: everything is written
         self._writer: LogWriter | None = None
         self._file_metadata: dict[str, dict[str, str]] = {}
@@ -126,7 +177,11 @@ class Recorder(Worker):
         self._files: list[str] = []
         self._last_metadata: dict[str, dict[str, str]] = {}
         self._received: Counter[str] = Counter()
-        self._invalid: dict[str, Counter[str]] = {}
+        self._quarantined: dict[str, Counter[str]] = {}
+        self._first_ns: dict[str, int] = {}  # per topic, its first valid time in the file
+        self._unwritten: Counter[str] = Counter()
+        self._write_error = ""
+        self._retry_ns = 0  # while no file is open after a failure: when to try again
         self._seq = SequenceTracker()  # per key
         self._tail_lost: Counter[str] = Counter()
         self._foreign = 0
@@ -170,33 +225,41 @@ class Recorder(Worker):
         items = self._inbox.take(wait)
         for item in items:
             self._dispatch(item)
-        if self._writer is not None:
-            self._writer.flush_idle(self._s.max_chunk_s)
+        self._guarded(lambda w: w.flush_idle(self._s.max_chunk_s))
         return len(items)
 
     def pending(self) -> int:
         return len(self._inbox)
 
     def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
+        self._guarded(LogWriter.close)
 
     def health(self, status: str) -> dict[str, object]:
         r = self._report()
         counters = {f"received_{t}": n for t, n in r.received.items()}
         counters |= {f"lost_{t}": n for t, n in r.lost.items() if n}
-        for t, reasons in r.invalid.items():
-            counters |= {f"invalid_{reason}_{t}": n for reason, n in reasons.items()}
+        for t, reasons in r.quarantined.items():
+            counters |= {f"rejected_{reason}_{t}": n for reason, n in reasons.items()}
+        counters |= {f"dropped_unwritten_{t}": n for t, n in r.unwritten.items()}
         counters |= {"files": len(r.files), "duplicates": r.duplicates, "foreign": r.foreign}
-        lost = sum(r.lost.values())
+        lost, unwritten = sum(r.lost.values()), sum(r.unwritten.values())
+        problems = []
+        if self._writer is None and r.write_error:
+            problems.append(f"not writing: {r.write_error}")
+        if unwritten:
+            problems.append(f"{unwritten} samples not written (write errors)")
+        if lost:
+            problems.append(f"{lost} samples lost on the way (sequence numbers)")
+        if status == "ok" and problems:
+            status = "failed" if self._writer is None and r.write_error else "degraded"
         fields: dict[str, object] = {
             "t_ns": time.time_ns(),
             "service": RECORDER_SERVICE,
-            "status": "degraded" if status == "ok" and lost else status,
+            "status": status,
             "counters": counters,
         }
-        if lost:
-            fields["message"] = f"{lost} samples lost on the way (sequence numbers)"
+        if problems:
+            fields["message"] = "; ".join(problems)
         return fields
 
     def _dispatch(self, item: _Sample | _MetaReply) -> None:
@@ -212,17 +275,16 @@ class Recorder(Worker):
         if t is None:
             self._foreign += 1
             return
-        parsed = codec.parse(t.name, s.payload)
-        if isinstance(parsed, codec.Message):
-            log_time = parsed.t_ns
-        else:
-            log_time = s.recv_ns
-            self._invalid.setdefault(t.name, Counter())[parsed.reason] += 1
         seq = decode_seq(s.attachment)
         self._seq.see(s.key, seq)
-        writer = self._writer_for(s.recv_ns)
-        writer.write(t.name, log_time, s.payload, publish_time_ns=s.recv_ns, sequence=seq or 0)
         self._received[t.name] += 1
+        self._open_file(s.recv_ns)
+        parsed = self._verdict(t.name, s)
+        if isinstance(parsed, codec.Reject):
+            self._quarantined.setdefault(t.name, Counter())[parsed.reason] += 1
+            self._write(QUARANTINE.name, s.recv_ns, _quarantine_payload(s, parsed), s, seq)
+            return
+        self._write(t.name, parsed.t_ns, s.payload, s, seq)
         if (
             t.name == HEALTH.name
             and isinstance(parsed, codec.Message)
@@ -230,6 +292,59 @@ class Recorder(Worker):
             and parsed["status"] == "finished"
         ):
             self._check_tail(parsed)
+
+    def _verdict(self, topic: str, s: _Sample) -> codec.Message | codec.Reject:
+        """The message, or why it goes to quarantine (see the module's rule)."""
+        parsed = codec.parse(topic, s.payload)
+        if isinstance(parsed, codec.Reject):
+            return parsed
+        ahead = codec.future_reject(parsed, s.recv_ns, int(self._s.max_future_s * 1e9))
+        if ahead is not None:
+            return ahead
+        first = self._first_ns.setdefault(topic, parsed.t_ns)
+        before_s = (first - parsed.t_ns) / 1e9
+        if before_s > self._s.max_before_s:
+            return codec.Reject(
+                topic,
+                BEFORE_LOG,
+                f"{topic}: t_ns {parsed.t_ns} is {before_s:.1f} s before the file's first "
+                f"{topic} sample (t_ns {first}; more than {self._s.max_before_s:g} s)",
+            )
+        return parsed
+
+    def _write(
+        self, topic: str, log_time_ns: int, data: bytes, s: _Sample, seq: int | None
+    ) -> None:
+        def put(w: LogWriter) -> None:
+            w.write(topic, log_time_ns, data, publish_time_ns=s.recv_ns, sequence=seq or 0)
+
+        if not self._guarded(put):
+            self._unwritten[topic] += 1
+
+    def _guarded(self, op: Callable[[LogWriter], object]) -> bool:
+        """Run a write on the open file; False when none is open or the write fails (the
+        file is then given up: see ``_failed``)."""
+        w = self._writer
+        if w is None:
+            return False
+        try:
+            op(w)
+        except OSError as err:
+            self._failed(str(w.path), err.strerror or str(err), w.pending)
+            w.abandon()
+            self._writer = None
+            return False
+        return True
+
+    def _failed(self, path: str, why: str, pending: Counter[str]) -> None:
+        self._unwritten.update(pending)
+        self._write_error = f"{path}: cannot write: {why}"
+        self._retry_ns = time.time_ns() + int(self._s.retry_s * 1e9)
+        lost = f"; {sum(pending.values())} samples of its open chunk lost" if pending else ""
+        self._warn(
+            f"recorder: {self._write_error}{lost}; samples are counted, not written, until "
+            f"a new file can be written (next try in {self._s.retry_s:g} s)"
+        )
 
     def _check_tail(self, finished: codec.Message) -> None:
         """Samples the replay says it sent beyond the last sequence number received."""
@@ -243,37 +358,49 @@ class Recorder(Worker):
             seen = last.get(topic_name)
             self._tail_lost[topic_name] += max(0, n - (0 if seen is None else seen + 1))
 
-    def _writer_for(self, recv_ns: int) -> LogWriter:
-        """The open file, or a new one when none is open or it is ``rotate_s`` old."""
+    def _open_file(self, recv_ns: int) -> None:
+        """Keep the open file, or start a new one when it is ``rotate_s`` old or none is open
+        (after a failed write: once ``retry_s`` has passed)."""
         w = self._writer
         if w is not None and recv_ns - self._file_opened_ns < self._s.rotate_s * 1e9:
-            return w
-        if w is not None:
-            w.close()
+            return
+        if w is None and recv_ns < self._retry_ns:
+            return
+        self._guarded(LogWriter.close)
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self._s.out_dir / f"{self._s.rig_id}_{stamp}_{len(self._files):03d}.mcap"
-        self._writer = w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
+        try:
+            self._writer = w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
+        except LogError as err:
+            self._failed(str(path), str(err).removeprefix(f"{path}: cannot write: "), Counter())
+            return
         self._file_opened_ns = recv_ns
         self._files.append(str(path))
         self._file_metadata = {}
-        # A rotated file keeps the last records until fresher replies arrive.
-        self._write_metadata()
-        w.flush()  # the header on disk at once: a file killed now is still readable
-        self._ask_metadata()
-        self._say(f"writing {path}")
-        return w
-
-    def _write_metadata(self) -> None:
-        """Write into the open file each known record it does not hold in that version."""
-        w = self._writer
-        if w is None:
+        self._first_ns = {}
+        # A rotated file keeps the last records until fresher replies arrive; the header
+        # goes to disk at once: a file killed now is still readable.
+        if not (self._write_metadata() and self._guarded(LogWriter.flush)):
             return
+        self._ask_metadata()
+        again = f" (writing again after: {self._write_error})" if self._write_error else ""
+        self._say(f"writing {path}{again}")
+
+    def _write_metadata(self) -> bool:
+        """Write into the open file each known record it does not hold in that version;
+        False when no file is open or the write failed."""
         new = {n: r for n, r in self._last_metadata.items() if self._file_metadata.get(n) != r}
-        for name, record in new.items():
-            w.add_metadata(name, record)
-        if new:
-            self._file_metadata.update(new)
-            w.flush()  # rare and small: to the operating system at once, like closed chunks
+
+        def put(w: LogWriter) -> None:
+            for name, record in new.items():
+                w.add_metadata(name, record)
+            if new:
+                w.flush()  # rare and small: to the operating system at once, like chunks
+
+        if not self._guarded(put):
+            return False
+        self._file_metadata.update(new)
+        return True
 
     def _ask_metadata(self) -> None:
         """Query the rig's metadata records; replies are queued (see ``_on_meta_reply``)."""
@@ -313,7 +440,9 @@ class Recorder(Worker):
             files=tuple(self._files),
             received=dict(self._received),
             lost={t: n for t, n in lost.items()},
-            invalid={t: dict(c) for t, c in self._invalid.items()},
+            quarantined={t: dict(c) for t, c in self._quarantined.items()},
+            unwritten=dict(self._unwritten),
+            write_error=self._write_error,
             duplicates=total["reordered"],
             unsequenced=total["unsequenced"],
             foreign=self._foreign,
@@ -323,3 +452,17 @@ class Recorder(Worker):
                 "tail": sum(self._tail_lost.values()),
             },
         )
+
+
+def _quarantine_payload(s: _Sample, why: codec.Reject) -> bytes:
+    """The quarantine message of a refused sample (``schemas/quarantine.schema.json``)."""
+    return codec.dumps(
+        {
+            "t_ns": s.recv_ns,
+            "key": s.key,
+            "topic": why.topic,
+            "reason": why.reason,
+            "detail": why.detail,
+            "payload_b64": base64.b64encode(s.payload).decode("ascii"),
+        }
+    )

@@ -10,6 +10,8 @@
 * Rig and scenario descriptions travel as MCAP metadata records ``rig`` and ``scenario`` and,
   on Zenoh, as queryables on ``drill/<rig-id>/meta/<name>`` (YAML text); the scenario
   record is typed in ``replay.scenario`` (schema ``schemas/scenario.schema.json``).
+* A recording also holds the ``quarantine`` topic: the samples the recorder refused (raw
+  bytes, key, reason, receive time; ``replay.recorder``). It never travels on Zenoh.
 """
 
 from __future__ import annotations
@@ -57,6 +59,9 @@ HEALTH = Topic("health", "health", per_service=True)
 TOPICS: dict[str, Topic] = {
     t.name: t for t in (SURFACE, DOWNHOLE, TRUTH, BIT_STATE, BIT_STATE_SMOOTHED, ALERT, HEALTH)
 }
+# In recordings only (no key on Zenoh): what the recorder refused, kept apart from the data.
+QUARANTINE = Topic("quarantine", "")
+LOG_TOPICS: dict[str, Topic] = {**TOPICS, QUARANTINE.name: QUARANTINE}
 
 
 def topic(name: str) -> Topic:

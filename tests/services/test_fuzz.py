@@ -306,14 +306,18 @@ def test_recorder_records_and_counts_bad_input(streams, tmp_path_factory, batch,
         session.close()
     report = result[0]
     assert sum(report.received.values()) == len(batch)  # everything is recorded, bad or not
-    invalid = Counter({f"{r}_{t}": n for t, rs in report.invalid.items() for r, n in rs.items()})
-    stateless = {k: v for k, v in EXPECTED.items() if k not in ("duplicate", "backwards", "future")}
-    want = Counter(f"{stateless[k]}_{t}" for t, k in batch if k in stateless)
-    assert all(invalid[name] >= n for name, n in want.items()), (invalid, want)
-    files = list(out.glob("*.mcap"))
-    assert sum(
-        read_log(f).counts().get(t, 0) for f in files for t in ("surface", "downhole", "bit_state")
-    ) == len(batch)
+    refused = Counter(
+        {f"{r}_{t}": n for t, rs in report.quarantined.items() for r, n in rs.items()}
+    )
+    # duplicates and steps back are the consumers' to judge: recorded as data
+    judged = {k: v for k, v in EXPECTED.items() if k not in ("duplicate", "backwards")}
+    want = Counter(f"{judged[k]}_{t}" for t, k in batch if k in judged)
+    assert all(refused[name] >= n for name, n in want.items()), (refused, want)
+    logs = [read_log(f) for f in out.glob("*.mcap")]
+    data = sum(log.counts().get(t, 0) for log in logs for t in ("surface", "downhole", "bit_state"))
+    quarantined = sum(len(log.quarantined) for log in logs)
+    assert quarantined == sum(refused.values())
+    assert data + quarantined == len(batch)
 
 
 def test_services_alive_and_counting_after_a_drawn_batch_through_the_router(
@@ -382,5 +386,5 @@ def test_services_alive_and_counting_after_a_drawn_batch_through_the_router(
     assert rec.stop() == 0
     recorded = int(re.search(r"recorded (\d+) messages", rec.output).group(1))  # type: ignore[union-attr]
     assert recorded >= len(sent)
-    assert "invalid payloads recorded as received" in rec.output
+    assert "quarantined " in rec.output
     assert twin.stop() == 0 and alerts.stop() == 0

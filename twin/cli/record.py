@@ -40,4 +40,4 @@ def run(args: argparse.Namespace) -> int:
                 stop, ready=lambda: say(f"recording {rig_keys(args.rig_id)} to {args.out}")
             )
         say(report.text())
-    return 0
+    return 1 if report.unwritten else 0  # samples lost to write errors (a full disk)
