@@ -330,15 +330,15 @@ class Recorder(Worker):
         try:
             op(w)
         except OSError as err:
-            self._failed(str(w.path), err.strerror or str(err), w.pending)
+            self._failed(f"{w.path}: cannot write: {err.strerror or err}", w.pending)
             w.abandon()
             self._writer = None
             return False
         return True
 
-    def _failed(self, path: str, why: str, pending: Counter[str]) -> None:
+    def _failed(self, error: str, pending: Counter[str]) -> None:
         self._unwritten.update(pending)
-        self._write_error = f"{path}: cannot write: {why}"
+        self._write_error = error
         self._retry_ns = time.time_ns() + int(self._s.retry_s * 1e9)
         lost = f"; {sum(pending.values())} samples of its open chunk lost" if pending else ""
         self._warn(
@@ -366,24 +366,31 @@ class Recorder(Worker):
             return
         if w is None and recv_ns < self._retry_ns:
             return
+        resuming = w is None and bool(self._write_error)
         self._guarded(LogWriter.close)
         stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         path = self._s.out_dir / f"{self._s.rig_id}_{stamp}_{len(self._files):03d}.mcap"
         try:
-            self._writer = w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
+            w = LogWriter(path, max_chunk_s=self._s.max_chunk_s)
+            try:
+                w.flush()  # the header on disk at once: a file killed now is still readable
+            except OSError as err:
+                w.abandon()
+                path.unlink(missing_ok=True)  # nothing in it: no file a reader would refuse
+                raise LogError(f"{path}: cannot write: {err.strerror or err}") from err
         except LogError as err:
-            self._failed(str(path), str(err).removeprefix(f"{path}: cannot write: "), Counter())
+            self._failed(str(err), Counter())
             return
+        self._writer = w
         self._file_opened_ns = recv_ns
         self._files.append(str(path))
         self._file_metadata = {}
         self._first_ns = {}
-        # A rotated file keeps the last records until fresher replies arrive; the header
-        # goes to disk at once: a file killed now is still readable.
-        if not (self._write_metadata() and self._guarded(LogWriter.flush)):
+        # A rotated file keeps the last records until fresher replies arrive.
+        if not self._write_metadata():
             return
         self._ask_metadata()
-        again = f" (writing again after: {self._write_error})" if self._write_error else ""
+        again = f" (writing again after: {self._write_error})" if resuming else ""
         self._say(f"writing {path}{again}")
 
     def _write_metadata(self) -> bool:
