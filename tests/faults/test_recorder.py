@@ -10,11 +10,13 @@ import resource
 import signal
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import fastjsonschema
+import pytest
 import zenoh
 
 import schemas
@@ -26,6 +28,7 @@ from replay.zenoh_io import ZenohSettings, open_session
 
 Service = Any  # tests/conftest.py's Service
 
+RIG = "Q"
 T0_NS = 1_704_067_200 * 10**9  # the generator's epoch: a replayed log is years old
 STEP_NS = 10_000_000  # 100 Hz of data time
 PACE_S = 0.01  # live pace of the source
@@ -91,18 +94,30 @@ class _Source:
         self.session.close()
 
 
-def _recorder(start: Callable[..., Service], rig: str, out: Path, endpoint: str) -> Service:
-    return start(
-        "record", "--rig-id", rig, "--out", str(out), "--connect", endpoint, ready="recording"
+@dataclass(frozen=True)
+class _Recording:
+    recorder: Service
+    src: _Source
+    out: Path
+
+
+@pytest.fixture
+def recording(
+    zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path
+) -> Iterator[_Recording]:
+    """A ``twin record`` of rig RIG through a router and a source on its surface key."""
+    out = tmp_path / "rec"
+    recorder = start_service(
+        "record", "--rig-id", RIG, "--out", str(out), "--connect", zenoh_router, ready="recording"
     )
-
-
-def _source(endpoint: str, rig: str) -> _Source:
-    src = _Source(endpoint, rig)
-    # its health comes after its subscriber declarations on the one link: from then on the
-    # router routes every sample to the recorder
-    src.wait("health of the recorder", lambda: bool(src.health))
-    return src
+    src = _Source(zenoh_router, RIG)
+    try:
+        # its health comes after its subscriber declarations on the one link: from then on
+        # the router routes every sample to the recorder
+        src.wait("health of the recorder", lambda: bool(src.health))
+        yield _Recording(recorder, src, out)
+    finally:
+        src.close()
 
 
 def _bad(i: int, last: dict[str, Any]) -> list[tuple[str | None, bytes]]:
@@ -123,31 +138,25 @@ def _bad(i: int, last: dict[str, Any]) -> list[tuple[str | None, bytes]]:
 
 
 def test_burst_of_bad_and_future_samples_goes_to_quarantine(
-    zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path, fault_row
+    recording: _Recording, fault_row
 ) -> None:
-    rig, out = "QB", tmp_path / "rec"
-    recorder = _recorder(start_service, rig, out, zenoh_router)
-    src = _source(zenoh_router, rig)
+    recorder, src, out = recording.recorder, recording.src, recording.out
     refused: list[tuple[str, bytes]] = []
     data: list[bytes] = []
-    try:
-        for i in range(300):
-            src.put(payload := _surface(i))
-            data.append(payload)
-            if i % 10 == 9:
-                for reason, bad in _bad(i, _fields(i)):
-                    src.put(bad)
-                    if reason is None:
-                        data.append(bad)
-                    else:
-                        refused.append((reason, bad))
-        src.wait(
-            "count of every sample",
-            lambda: src.counters().get("received_surface") == len(src.sent),
-        )
-        counters, status = src.counters(), src.health[-1]["status"]
-    finally:
-        src.close()
+    for i in range(300):
+        src.put(payload := _surface(i))
+        data.append(payload)
+        if i % 10 == 9:
+            for reason, bad in _bad(i, _fields(i)):
+                src.put(bad)
+                if reason is None:
+                    data.append(bad)
+                else:
+                    refused.append((reason, bad))
+    src.wait(
+        "count of every sample", lambda: src.counters().get("received_surface") == len(src.sent)
+    )
+    counters, status = src.counters(), src.health[-1]["status"]
     assert recorder.stop(signal.SIGTERM) == 0, recorder.output
 
     by_reason = Counter(r for r, _ in refused)
@@ -168,7 +177,7 @@ def test_burst_of_bad_and_future_samples_goes_to_quarantine(
     for m in log.quarantined:
         q = json.loads(m.data)
         check(q)
-        assert q["t_ns"] == m.log_time_ns and q["key"] == key(rig, "surface")
+        assert q["t_ns"] == m.log_time_ns and q["key"] == key(RIG, "surface")
         assert q["topic"] == "surface" and q["detail"]
         got.append((q["reason"], base64.b64decode(q["payload_b64"])))
     assert got == refused  # raw bytes exactly, in the order received
@@ -186,21 +195,16 @@ def test_burst_of_bad_and_future_samples_goes_to_quarantine(
 
 
 def test_recorder_killed_mid_recording_loses_at_most_the_open_chunk(
-    zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path, fault_row
+    recording: _Recording, fault_row
 ) -> None:
-    rig, out = "QK", tmp_path / "rec"
-    recorder = _recorder(start_service, rig, out, zenoh_router)
-    src = _source(zenoh_router, rig)
-    try:
-        # the stream goes on up to the kill: the recorder dies with a chunk open
-        src.pump("300 samples counted", lambda: src.counters().get("received_surface", 0) >= 300)
-        recorder.proc.send_signal(signal.SIGKILL)
-        recorder.proc.wait(timeout=10)
-        sent = len(src.sent)
-        src.pump("samples after the kill", lambda: len(src.sent) >= sent + 50)
-    finally:
-        src.close()
-    (path,) = out.glob("*.mcap")
+    recorder, src = recording.recorder, recording.src
+    # the stream goes on up to the kill: the recorder dies with a chunk open
+    src.pump("300 samples counted", lambda: src.counters().get("received_surface", 0) >= 300)
+    recorder.proc.send_signal(signal.SIGKILL)
+    recorder.proc.wait(timeout=10)
+    sent = len(src.sent)
+    src.pump("samples after the kill", lambda: len(src.sent) >= sent + 50)
+    (path,) = recording.out.glob("*.mcap")
     log = read_log(path)
     got = [m.data for m in log.of_topic("surface")]
     assert got == src.sent[: len(got)]  # an intact prefix of what was sent
@@ -218,34 +222,28 @@ def test_recorder_killed_mid_recording_loses_at_most_the_open_chunk(
 
 
 def test_full_disk_is_reported_counted_and_recording_resumes(
-    zenoh_router: str, start_service: Callable[..., Service], tmp_path: Path, fault_row
+    recording: _Recording, fault_row
 ) -> None:
-    rig, out = "QD", tmp_path / "rec"
-    recorder = _recorder(start_service, rig, out, zenoh_router)
+    recorder, src = recording.recorder, recording.src
     pid = recorder.proc.pid
     limit = resource.prlimit(pid, resource.RLIMIT_FSIZE)
-    src = _source(zenoh_router, rig)
 
     def status() -> str:
         return str(src.health[-1]["status"])
 
-    try:
-        src.pump("100 samples counted", lambda: src.counters().get("received_surface", 0) >= 100)
-        # no file may grow any more (Python ignores SIGXFSZ: writes fail with EFBIG)
-        resource.prlimit(pid, resource.RLIMIT_FSIZE, (0, limit[1]))
-        src.pump("failed status", lambda: status() == "failed")
-        failed = src.health[-1]
-        resource.prlimit(pid, resource.RLIMIT_FSIZE, limit)  # room on the disk again
-        src.pump("writing again", lambda: "writing again" in recorder.output)
-        resumed_at = len(src.sent)
-        src.pump("100 more samples", lambda: len(src.sent) >= resumed_at + 100)
-        src.wait(
-            "count of every sample",
-            lambda: src.counters().get("received_surface") == len(src.sent),
-        )
-        after = src.health[-1]
-    finally:
-        src.close()
+    src.pump("100 samples counted", lambda: src.counters().get("received_surface", 0) >= 100)
+    # no file may grow any more (Python ignores SIGXFSZ: writes fail with EFBIG)
+    resource.prlimit(pid, resource.RLIMIT_FSIZE, (0, limit[1]))
+    src.pump("failed status", lambda: status() == "failed")
+    failed = src.health[-1]
+    resource.prlimit(pid, resource.RLIMIT_FSIZE, limit)  # room on the disk again
+    src.pump("writing again", lambda: "writing again" in recorder.output)
+    resumed_at = len(src.sent)
+    src.pump("100 more samples", lambda: len(src.sent) >= resumed_at + 100)
+    src.wait(
+        "count of every sample", lambda: src.counters().get("received_surface") == len(src.sent)
+    )
+    after = src.health[-1]
     assert recorder.proc.poll() is None, recorder.output  # alive through it all
     code = recorder.stop(signal.SIGTERM)
     assert code == 1, recorder.output  # it could not write everything
@@ -253,7 +251,7 @@ def test_full_disk_is_reported_counted_and_recording_resumes(
     assert failed["message"].startswith("not writing: ") and "File too large" in failed["message"]
     assert after["status"] == "degraded" and f"{unwritten} samples not written" in after["message"]
     assert "cannot write" in recorder.output and f"not written {unwritten}" in recorder.output
-    files = sorted(out.glob("*.mcap"))
+    files = sorted(recording.out.glob("*.mcap"))
     assert len(files) == 2, files
     logs = [read_log(f) for f in files]
     written = [m.data for log in logs for m in log.of_topic("surface")]

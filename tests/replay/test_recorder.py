@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import base64
 import json
-import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from replay import codec
 from replay.mcaplog import LogWriter, read_log, repair
 from replay.player import ReplaySettings, replay_log
-from replay.recorder import BEFORE_LOG, Recorder, RecordReport, RecordSettings
+from replay.recorder import BEFORE_LOG, DEFAULT_MAX_BEFORE_S
 from replay.topics import QUARANTINE, encode_seq, key
 from replay.zenoh_io import ZenohSettings, open_session
 
@@ -30,49 +30,53 @@ def _surface(t_ns: int) -> dict[str, Any]:
     }
 
 
-def _record(out: Path, payloads: list[bytes], **options: Any) -> tuple[RecordReport, dict]:
-    """Record ``payloads`` put on the surface key of a peer session of its own; the report and
-    the recorder's last health counters."""
-    session = open_session(ZenohSettings("peer", listen=("tcp/127.0.0.1:0",)))
-    rec_settings = RecordSettings("QR", out, meta_timeout_s=0.5, **options)
-    rec = Recorder(session, rec_settings, say=lambda _: None)
-    stop, ready = threading.Event(), threading.Event()
-    result: list[RecordReport] = []
-    worker = threading.Thread(target=lambda: result.append(rec.run(stop, ready=ready.set)))
-    worker.start()
-    try:
-        assert ready.wait(10)
-        time.sleep(0.1)  # the subscription takes effect on Zenoh's threads
-        for i, p in enumerate(payloads):
-            session.put(key("QR", "surface"), p, attachment=encode_seq(i))
-        deadline = time.monotonic() + 10
-        while rec.health("ok")["counters"].get("received_surface", 0) < len(payloads):
-            assert time.monotonic() < deadline, "the recorder did not get every sample"
-            time.sleep(0.02)
-    finally:
-        stop.set()
-        worker.join(timeout=20)
-        session.close()
-    return result[0], rec.health("ok")["counters"]
-
-
-def test_time_rule_and_its_bounds(tmp_path: Path) -> None:
+def test_time_rule_and_its_bounds(
+    zenoh_router: str, start_service: Callable[..., Any], tmp_path: Path
+) -> None:
+    recorder = start_service(
+        "record",
+        "--rig-id",
+        "QR",
+        "--out",
+        str(tmp_path),
+        "--connect",
+        zenoh_router,
+        ready="recording",
+    )
+    bound = int(DEFAULT_MAX_BEFORE_S * 1e9)
     now = time.time_ns()
     t = [
         T0_NS,  # the first: the file's reference
         T0_NS + 10**9,
         T0_NS + 10**9,  # duplicate: data
-        T0_NS - 99 * 10**9,  # within max_before_s: data
-        T0_NS - 101 * 10**9,  # beyond it: quarantine
-        now + 9 * 10**9,  # within max_future_s: data
-        now + 11 * 10**9,  # beyond it: quarantine
+        T0_NS - bound + 10**9,  # within max_before_s: data
+        T0_NS - bound - 10**9,  # beyond it: quarantine
+        now + int(codec.DEFAULT_MAX_FUTURE_S * 1e9) - 10 * 10**9,  # within max_future_s: data
+        now + int(codec.DEFAULT_MAX_FUTURE_S * 1e9) + 10 * 10**9,  # beyond it: quarantine
     ]
     payloads = [codec.encode("surface", _surface(x)) for x in t]
-    report, counters = _record(tmp_path, payloads, max_before_s=100.0, max_future_s=10.0)
-    assert report.quarantined == {"surface": {BEFORE_LOG: 1, codec.FUTURE: 1}}
+    session = open_session(ZenohSettings("client", connect=(zenoh_router,)))
+    health: list[dict[str, Any]] = []
+    session.declare_subscriber(
+        key("QR", "health", service="recorder"),
+        lambda s: health.append(json.loads(s.payload.to_bytes())),
+    )
+
+    def counted(n: int) -> bool:  # the recorder's health comes after its subscription
+        return bool(health) and health[-1]["counters"].get("received_surface", 0) >= n
+
+    try:
+        _wait("the recorder's health", lambda: bool(health))
+        for i, p in enumerate(payloads):
+            session.put(key("QR", "surface"), p, attachment=encode_seq(i))
+        _wait("every sample counted", lambda: counted(len(payloads)))
+    finally:
+        session.close()
+    assert recorder.stop() == 0, recorder.output
+    counters = health[-1]["counters"]
     assert counters["rejected_before_log_surface"] == counters["rejected_future_surface"] == 1
     assert "quarantined 2 (not on their data topic): surface before_log 1, future 1" in (
-        report.text()
+        recorder.output
     )
     (path,) = tmp_path.glob("*.mcap")
     log = read_log(path)
@@ -82,7 +86,14 @@ def test_time_rule_and_its_bounds(tmp_path: Path) -> None:
         (BEFORE_LOG, payloads[4]),
         (codec.FUTURE, payloads[6]),
     ]
-    assert "101.0 s before the file's first surface sample" in q[0]["detail"]
+    assert f"{DEFAULT_MAX_BEFORE_S + 1:.1f} s before the file's first surface" in q[0]["detail"]
+
+
+def _wait(what: str, pred: Callable[[], bool], timeout_s: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pred():
+        assert time.monotonic() < deadline, f"no {what} within {timeout_s} s"
+        time.sleep(0.05)
 
 
 def test_quarantine_is_kept_apart_by_the_readers_and_not_replayed(tmp_path: Path) -> None:
