@@ -74,7 +74,13 @@ class CheckedLog:
     @property
     def clean(self) -> bool:
         log = self.log
-        return log.complete and not log.damage and not log.lost() and not self.refused()
+        return (
+            log.complete
+            and not log.damage
+            and not log.lost()
+            and not self.refused()
+            and not log.quarantined
+        )
 
     def damage(self) -> dict[str, Any]:
         """The ``damage`` entry of a command's JSON output; ``{}`` for a clean file."""
@@ -95,6 +101,7 @@ class CheckedLog:
             ],
             "lost_messages": self.log.lost(),
             "refused": self.refused(),
+            "quarantined_by_recorder": len(self.log.quarantined),
             "readable_s": None if span is None else list(span),
         }
 
@@ -104,7 +111,7 @@ class CheckedLog:
             return []
         log = self.log
         lines = []
-        if not log.complete or log.damage or log.lost():
+        if not log.complete or log.damage or log.lost() or log.quarantined:
             lines = log.report(self.t0_ns).splitlines()
         refused = self.refused()
         if refused:
