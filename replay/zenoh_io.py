@@ -5,7 +5,10 @@ a router on the default loopback endpoint if one answers and otherwise runs an e
 router listening there, so two services started without options still find each other.
 With ``--config`` and no ``--connect`` the endpoints are the config file's, and a refused
 connection is an error: a secured client never falls back to an unsecured embedded router.
-Multicast scouting is off: endpoints are always explicit.
+Multicast scouting is off: endpoints are always explicit. A client whose router went away
+tries again every ``RECONNECT_RETRY`` period (unless its config file sets ``connect/retry``):
+Zenoh's own back-off (1 s doubling up to 4 s) let a client come back up to 4 s after its
+router did. ``RouterLink`` tells a session's users when it is cut off from its router.
 """
 
 from __future__ import annotations
@@ -29,6 +32,9 @@ from replay.topics import ZENOH_ENCODING
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 MODES = ("client", "peer", "router")
 RETRY_S = 0.2
+# 100 ms doubling up to 500 ms: back within half a second of a router restart, at the cost
+# of two connection attempts a second against a router that is down.
+RECONNECT_RETRY = "{period_init_ms: 100, period_max_ms: 500, period_increase_factor: 2}"
 
 
 @dataclass(frozen=True)
@@ -54,6 +60,8 @@ class ZenohSettings:
                 cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
             if self.listen:
                 cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+            if json.loads(cfg.get_json("connect/retry")) is None:
+                cfg.insert_json5("connect/retry", RECONNECT_RETRY)
         except (zenoh.ZError, ValueError) as err:
             where = self.config_file or "zenoh settings"
             raise TransportError(f"{where}: bad zenoh configuration: {err}") from err
@@ -118,6 +126,57 @@ def open_service_session(
             raise
     embedded = ZenohSettings("router", listen=(DEFAULT_ENDPOINT,))
     return open_session(embedded), f"zenoh embedded router, listen {DEFAULT_ENDPOINT}"
+
+
+class RouterLink:
+    """Whether a session reaches a router now, and its outages so far (transport events).
+
+    A ``put`` on a client cut off from its router succeeds and goes nowhere: this is how
+    its user knows. A session that is itself the router (embedded) is never cut off.
+    ``on_change(connected)`` is called on a Zenoh thread at each loss and return."""
+
+    def __init__(
+        self, session: zenoh.Session, on_change: Callable[[bool], None] | None = None
+    ) -> None:
+        self._lock = threading.Lock()
+        self._on_change = on_change
+        self._routers: set[str] = set()
+        self._lost_at: float | None = None
+        self._outages: list[float] = []
+        self.client = bool(session.info.routers_zid())
+        self._listener = session.info.declare_transport_events_listener(self._event, history=True)
+
+    def _event(self, event: zenoh.TransportEvent) -> None:
+        if event.transport.whatami != zenoh.WhatAmI.ROUTER:
+            return
+        with self._lock:
+            was = bool(self._routers)
+            if event.kind == zenoh.SampleKind.PUT:
+                self._routers.add(str(event.transport.zid))
+            else:
+                self._routers.discard(str(event.transport.zid))
+            now = bool(self._routers)
+            lost, back = was and not now, now and not was and self._lost_at is not None
+            if lost:
+                self._lost_at = time.monotonic()
+            elif back and self._lost_at is not None:
+                self._outages.append(time.monotonic() - self._lost_at)
+                self._lost_at = None
+        if (lost or back) and self._on_change is not None:
+            self._on_change(now)
+
+    @property
+    def connected(self) -> bool:
+        return not self.client or bool(self._routers)
+
+    def outages(self) -> list[float]:
+        """How long each loss of the router lasted, s (the one going on: so far)."""
+        with self._lock:
+            ongoing = [] if self._lost_at is None else [time.monotonic() - self._lost_at]
+            return [*self._outages, *ongoing]
+
+    def close(self) -> None:
+        self._listener.undeclare()
 
 
 def free_endpoint() -> str:
