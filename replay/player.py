@@ -11,6 +11,13 @@ recorder can also detect loss at the tail. With ``--loop`` every pass shifts the
 times (in ``log_time`` and in the payload ``t_ns``) by the log's span, keeping time
 increasing for the consumers. The replay runs on ``replay.service`` (no liveliness token,
 no periodic health: its one health message is the final one).
+
+A put reaches nobody when the session is cut off from its router (Zenoh's ``put`` succeeds
+anyway; ``replay.zenoh_io.RouterLink`` watches the transport) or when its publisher has no
+matching subscriber (a client does not even send it). The replay says so when it starts to
+nobody (after waiting ``wait_subscriber_s`` for subscribers), at every loss and return of
+the router or of the subscribers, and counts each such put by topic: the final line and the
+final health carry the counts.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from replay import ReplayError, codec
 from replay.mcaplog import Log, LogMessage, read_log
 from replay.service import Runtime, ServiceSettings, Worker
 from replay.topics import HEALTH, TRUTH, encode_seq, key, meta_key, topic
-from replay.zenoh_io import json_encoding
+from replay.zenoh_io import RouterLink, json_encoding
 
 REPLAY_SERVICE = "replay"
 # The replay wakes at most once a tick and sends everything due by then: a burst costs the
@@ -76,10 +83,41 @@ class ReplayReport:
     wall_s: float  # time spent publishing
     loops: int
     skipped: dict[str, int] = field(default_factory=dict)  # not publishable, by reason
+    cut_off: dict[str, int] = field(default_factory=dict)  # put while no router, by topic
+    no_subscriber: dict[str, int] = field(default_factory=dict)  # put to nobody, by topic
+    router_outages_s: tuple[float, ...] = ()  # how long each loss of the router lasted
 
     @property
     def realtime_factor(self) -> float:
         return self.log_span_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    @property
+    def unreached(self) -> int:
+        """Puts that reached no subscriber: while cut off from the router or to nobody."""
+        return sum(self.cut_off.values()) + sum(self.no_subscriber.values())
+
+    def loss_text(self) -> str:
+        line = f"of which {self.unreached} while no router or subscriber was reachable"
+        parts = []
+        if self.router_outages_s:
+            parts.append(
+                f"{sum(self.cut_off.values())} cut off from the router in "
+                f"{len(self.router_outages_s)} outage(s) of "
+                + ", ".join(f"{d:.2f}" for d in self.router_outages_s)
+                + " s"
+            )
+        if self.no_subscriber:
+            parts.append(f"{sum(self.no_subscriber.values())} with no subscriber")
+        return line + (f" ({'; '.join(parts)})" if parts else "")
+
+    def counters(self) -> dict[str, int]:
+        """The final health's counters: what went out, by topic, and what reached nobody."""
+        counters = {f"published_{t}": n for t, n in sorted(self.published.items())}
+        counters |= {f"cut_off_{t}": n for t, n in sorted(self.cut_off.items())}
+        counters |= {f"no_subscriber_{t}": n for t, n in sorted(self.no_subscriber.items())}
+        counters["router_outages"] = len(self.router_outages_s)
+        counters["router_down_ms"] = round(sum(self.router_outages_s) * 1000)
+        return counters
 
     def text(self) -> str:
         total = sum(self.published.values())
@@ -87,7 +125,7 @@ class ReplayReport:
         line = (
             f"published {total} messages ({counts}) covering {self.log_span_s:.1f} s of log "
             f"in {self.wall_s:.2f} s ({self.realtime_factor:.1f}x real time"
-            f"{f', {self.loops} passes' if self.loops > 1 else ''})"
+            f"{f', {self.loops} passes' if self.loops > 1 else ''}), {self.loss_text()}"
         )
         if self.skipped:
             line += "; skipped " + ", ".join(f"{r} {n}" for r, n in sorted(self.skipped.items()))
@@ -194,25 +232,105 @@ def replay_log(
     session: zenoh.Session,
     settings: ReplaySettings,
     stop: threading.Event | None = None,
+    say: Callable[[str], None] = print,
 ) -> ReplayReport:
-    """Publish a log on ``session`` until it ends (or ``stop`` is set) and report."""
+    """Publish a log on ``session`` until it ends (or ``stop`` is set) and report; ``say``
+    gets the warnings (nothing subscribes, the router or the subscribers lost and back)."""
     skipped: Counter[str] = Counter()
     items = _schedule(log, settings, skipped)
     if not items:
         raise ReplayError(f"{log.path}: no message to replay in the chosen window")
-    player = _Player(session, log, settings, items)
+    player = _Player(session, log, settings, items, dict(skipped), say)
     service = ServiceSettings(settings.rig_id, REPLAY_SERVICE, health_every_s=None, token=False)
     Runtime(session, service, player).run(stop or threading.Event())
-    return player.report(dict(skipped))
+    return player.report()
+
+
+class _Reach:
+    """Whether a put can reach anyone now: the router link and each publisher's matching
+    status, both kept up to date by Zenoh's listeners; the replay's thread reads the flags
+    at every put and says what changed once a turn (``changes``)."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.link = RouterLink(session)
+        self._matching: dict[str, bool] = {}
+        self._listeners: list[zenoh.MatchingListener] = []
+        self._said = (True, True)  # (router, anyone) as last said
+        self._nobody_since: float | None = None
+
+    def watch(self, k: str, pub: zenoh.Publisher) -> None:
+        def on_status(status: zenoh.MatchingStatus) -> None:
+            self._matching[k] = status.matching
+
+        self._matching[k] = pub.matching_status.matching
+        self._listeners.append(pub.declare_matching_listener(on_status))
+
+    def matching(self, k: str) -> bool:
+        return self._matching[k]
+
+    @property
+    def anyone(self) -> bool:
+        return any(self._matching.values())
+
+    @property
+    def everyone(self) -> bool:
+        return all(self._matching.values())
+
+    def start(self, rig_id: str, waited_s: float) -> str | None:
+        """The warning at the start when nothing subscribes to any topic of the replay."""
+        self._said = (self.link.connected, self.anyone)
+        if self.anyone:
+            return None
+        self._nobody_since = time.monotonic()
+        return (
+            f"warning: nothing subscribes to drill/{rig_id}/* after waiting {waited_s:.1f} s: "
+            "the samples go to nobody until a subscriber joins"
+        )
+
+    def changes(self) -> list[str]:
+        """What changed since last said: the router lost or back, subscribers gone or back
+        (not said while the router is away: its loss says it)."""
+        (router_was, anyone_was), now = self._said, (self.link.connected, self.anyone)
+        out = []
+        if router_was and not now[0]:
+            out.append("warning: cut off from the router: the samples go nowhere until it is back")
+        elif now[0] and not router_was:
+            out.append(f"router back after {self.link.outages()[-1]:.2f} s")
+        if anyone_was and not now[1]:
+            self._nobody_since = time.monotonic()
+            if now[0]:
+                out.append("warning: no subscriber left: the samples go to nobody")
+        elif now[1] and not anyone_was:
+            since = self._nobody_since or time.monotonic()
+            out.append(f"subscribers back after {time.monotonic() - since:.2f} s")
+        self._said = now
+        return out
+
+    def close(self) -> None:
+        for listener in self._listeners:
+            listener.undeclare()
+        self.link.close()
 
 
 class _Player(Worker):
     """The publishers of a replay and its schedule, sent a tick's worth at a time."""
 
     def __init__(
-        self, session: zenoh.Session, log: Log, settings: ReplaySettings, items: list[_Item]
+        self,
+        session: zenoh.Session,
+        log: Log,
+        settings: ReplaySettings,
+        items: list[_Item],
+        skipped: dict[str, int],
+        say: Callable[[str], None],
     ) -> None:
         self._session = session
+        self._skipped = skipped
+        self._say = say
+        self._reach = _Reach(session)
+        self._cut_off: Counter[str] = Counter()
+        self._no_subscriber: Counter[str] = Counter()
+        self._outages: tuple[float, ...] = ()
         self._log = log
         self._s = settings
         self._items = items
@@ -246,6 +364,7 @@ class _Player(Worker):
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 reliability=zenoh.Reliability.RELIABLE,
             )
+            self._reach.watch(k, self._pubs[k])
         self._meta = _Meta(self._session, self._s.rig_id, self._log)
 
     @property
@@ -256,9 +375,13 @@ class _Player(Worker):
         """Publish what is due, or wait (a tick at least, never past a stop) for the next."""
         assert self._rt is not None and self._meta is not None
         if not self._start:
-            self._wait_matching(self._rt)
+            waited = self._wait_matching(self._rt)
+            if warning := self._reach.start(self._s.rig_id, waited):
+                self._say(warning)
             self._meta.announce()
             self._start = self._woke = time.monotonic()
+        for change in self._reach.changes():
+            self._say(change)
         rate, n = self._s.rate, 0
         while not self._done and not self._rt.stopping and n < BATCH:
             item = self._items[self._next]
@@ -274,6 +397,10 @@ class _Player(Worker):
             self._pubs[item.key].put(
                 _shifted(item.data, offset), attachment=encode_seq(self._seq[item.key])
             )
+            if not self._reach.link.connected:
+                self._cut_off[item.topic] += 1
+            elif not self._reach.matching(item.key):
+                self._no_subscriber[item.topic] += 1
             self._seq[item.key] += 1
             self._published[item.topic] += 1
             self._t_last = item.log_time_ns + offset
@@ -289,32 +416,49 @@ class _Player(Worker):
             self._passes += 1
             self._done = not self._s.loop
 
-    def _wait_matching(self, rt: Runtime) -> None:
-        deadline = time.monotonic() + self._s.wait_subscriber_s
-        while time.monotonic() < deadline:
-            if all(p.matching_status.matching for p in self._pubs.values()) or rt.wait(0.01):
-                return
+    def _wait_matching(self, rt: Runtime) -> float:
+        """Wait up to ``wait_subscriber_s`` for every publisher to match; how long it did."""
+        started = time.monotonic()
+        deadline = started + self._s.wait_subscriber_s
+        while time.monotonic() < deadline and not self._reach.everyone:
+            if rt.wait(0.01):
+                break
+        return time.monotonic() - started
 
     def close(self) -> None:
         if self._start:
             self._wall = time.monotonic() - self._start
-            _finished(self._session, self._s.rig_id, self._published)
+            for change in self._reach.changes():
+                self._say(change)
+            self._outages = tuple(self._reach.link.outages())  # the ongoing one ends here
+            _finished(self._session, self._s.rig_id, self.report())
         self._bar.close()
         if self._meta is not None:
             self._meta.close()
+        self._reach.close()
 
-    def report(self, skipped: dict[str, int]) -> ReplayReport:
+    def report(self) -> ReplayReport:
         passes = self._passes + (self._next > 0)
         span_s = (self._t_last - self._t_first) / 1e9
-        return ReplayReport(dict(self._published), span_s, self._wall, passes, skipped)
+        return ReplayReport(
+            dict(self._published),
+            span_s,
+            self._wall,
+            passes,
+            self._skipped,
+            dict(self._cut_off),
+            dict(self._no_subscriber),
+            self._outages,
+        )
 
 
-def _finished(session: zenoh.Session, rig_id: str, published: Counter[str]) -> None:
+def _finished(session: zenoh.Session, rig_id: str, report: ReplayReport) -> None:
     fields = {
         "t_ns": time.time_ns(),
         "service": REPLAY_SERVICE,
         "status": "finished",
-        "counters": {f"published_{t}": n for t, n in sorted(published.items())},
+        "message": f"published {sum(report.published.values())}, {report.loss_text()}",
+        "counters": report.counters(),
     }
     session.put(
         key(rig_id, HEALTH.name, service=REPLAY_SERVICE),

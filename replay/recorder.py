@@ -239,6 +239,8 @@ class Recorder(Worker):
             if t is not None and not t.per_service:
                 last[t.name] = self._seq.last(k)
         for name, n in finished.get("counters", {}).items():
+            if not name.startswith("published_"):
+                continue  # what the replay counts besides what it sent
             topic_name = name.removeprefix("published_")
             seen = last.get(topic_name)
             self._tail_lost[topic_name] += max(0, n - (0 if seen is None else seen + 1))

@@ -103,7 +103,10 @@ def test_round_trip_is_lossless_and_faster_than_20x_real_time(
     health = [json.loads(data) for _, data in got["health"]]
     finished = [h for h in health if h["service"] == "replay"][-1]
     assert finished["status"] == "finished"
-    assert finished["counters"] == {f"published_{t}": n for t, n in original.counts().items()}
+    # every sample went out to a subscriber: none while cut off or to nobody
+    sent = {f"published_{t}": n for t, n in original.counts().items()}
+    assert finished["counters"] == {**sent, "router_outages": 0, "router_down_ms": 0}
+    assert "of which 0 while no router or subscriber was reachable" in replay_out
     assert {h["service"] for h in health} == {"replay"}  # not the recorder's own reports
     assert rec.metadata == original.metadata, recorder.output + replay_out
     assert {t: rec.schemas[t] for t in want} == {t: original.schemas[t] for t in want}

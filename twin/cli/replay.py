@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import sys
 
 from twin.cli import add_zenoh_options
 
@@ -25,6 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="wait up to S s for subscribers before publishing (default 2)",
     )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 if any sample went out while no router or subscriber was reachable",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -35,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     from replay.zenoh_io import open_service_session, stop_on_signals
 
     say = functools.partial(print, flush=True)
+    warn = functools.partial(print, file=sys.stderr, flush=True)
     settings = ReplaySettings(
         rig_id=args.rig_id,
         rate=parse_rate(args.rate),
@@ -51,8 +58,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         say(how)
         with stop_on_signals() as stop:
-            report = replay_log(log, session, settings, stop)
+            report = replay_log(log, session, settings, stop, warn)
         say(report.text())
     finally:
         session.close()
+    if args.strict and report.unreached:
+        warn(
+            f"twin replay: error: {report.unreached} samples of {args.log} reached no "
+            "subscriber (--strict)"
+        )
+        return 1
     return 0
