@@ -255,8 +255,9 @@ class _Reach:
         self.link = RouterLink(session)
         self._matching: dict[str, bool] = {}
         self._listeners: list[zenoh.MatchingListener] = []
-        self._said = (True, True)  # (router, anyone) as last said
-        self._nobody_since: float | None = None
+        self._router_said = True
+        self._unmatched_said: frozenset[str] = frozenset()
+        self._unmatched_since: dict[str, float] = {}  # monotonic time, by key
 
     def watch(self, k: str, pub: zenoh.Publisher) -> None:
         def on_status(status: zenoh.MatchingStatus) -> None:
@@ -269,47 +270,55 @@ class _Reach:
         return self._matching[k]
 
     @property
-    def anyone(self) -> bool:
-        return any(self._matching.values())
-
-    @property
     def everyone(self) -> bool:
         return all(self._matching.values())
 
+    def _unmatched(self) -> frozenset[str]:
+        return frozenset(k for k, m in self._matching.items() if not m)
+
     def start(self, rig_id: str, waited_s: float) -> str | None:
-        """The warning at the start when nothing subscribes to any topic of the replay."""
-        self._said = (self.link.connected, self.anyone)
-        if self.anyone:
+        """The warning at the start when nothing subscribes to the replay's keys, or to
+        some of them."""
+        now, unmatched = time.monotonic(), self._unmatched()
+        self._router_said, self._unmatched_said = self.link.connected, unmatched
+        self._unmatched_since = dict.fromkeys(unmatched, now)
+        if not unmatched:
             return None
-        self._nobody_since = time.monotonic()
+        if unmatched != set(self._matching):
+            return _to_nobody("no subscriber for", unmatched)
         return (
             f"warning: nothing subscribes to drill/{rig_id}/* after waiting {waited_s:.1f} s: "
             "the samples go to nobody until a subscriber joins"
         )
 
     def changes(self) -> list[str]:
-        """What changed since last said: the router lost or back, subscribers gone or back
-        (not said while the router is away: its loss says it)."""
-        (router_was, anyone_was), now = self._said, (self.link.connected, self.anyone)
+        """What changed since last said: the router lost or back, the subscribers of a key
+        gone or back (their loss is not said while the router is away: its loss says it)."""
+        now, router, unmatched = time.monotonic(), self.link.connected, self._unmatched()
         out = []
-        if router_was and not now[0]:
+        if self._router_said and not router:
             out.append("warning: cut off from the router: the samples go nowhere until it is back")
-        elif now[0] and not router_was:
+        elif router and not self._router_said:
             out.append(f"router back after {self.link.outages()[-1]:.2f} s")
-        if anyone_was and not now[1]:
-            self._nobody_since = time.monotonic()
-            if now[0]:
-                out.append("warning: no subscriber left: the samples go to nobody")
-        elif now[1] and not anyone_was:
-            since = self._nobody_since or time.monotonic()
-            out.append(f"subscribers back after {time.monotonic() - since:.2f} s")
-        self._said = now
+        gone, back = unmatched - self._unmatched_said, self._unmatched_said - unmatched
+        for k in gone:
+            self._unmatched_since[k] = now
+        if gone and router:
+            out.append(_to_nobody("no subscriber left for", gone))
+        if back:
+            since = min(self._unmatched_since.pop(k, now) for k in back)
+            out.append(f"subscribers back for {', '.join(sorted(back))} after {now - since:.2f} s")
+        self._router_said, self._unmatched_said = router, unmatched
         return out
 
     def close(self) -> None:
         for listener in self._listeners:
             listener.undeclare()
         self.link.close()
+
+
+def _to_nobody(what: str, keys: frozenset[str]) -> str:
+    return f"warning: {what} {', '.join(sorted(keys))}: their samples go to nobody"
 
 
 class _Player(Worker):
