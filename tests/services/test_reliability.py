@@ -12,28 +12,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from replay.mcaplog import read_log
 from replay.topics import key
-from twin.generator import GenerateSettings, generate
 
 RESUME_LIMIT_S = 10.0
 JUMP_FACTOR = 2.0  # a step at a mode switch vs the measured bit speed's p99 step
 
 
-@pytest.fixture(scope="module")
-def field_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """24 s of the field scenario at 50 Hz; seed 6 has a 1.8 s downhole outage at 5.4 s."""
-    out = tmp_path_factory.mktemp("reliability") / "field.mcap"
-    generate(
-        GenerateSettings("field", duration_s=24.0, seed=6, surface_hz=50.0, downhole_hz=50.0), out
-    )
-    return out
-
-
 def test_router_restart_mid_stream_services_reconnect_and_report_the_gap(
-    fleet, closed_endpoint: str, field_log: Path, tmp_path: Path
+    fleet, closed_endpoint: str, outage_log: Path, tmp_path: Path
 ) -> None:
     rig, endpoint = "restart", closed_endpoint
     router = fleet.router(endpoint)
@@ -41,15 +29,11 @@ def test_router_restart_mid_stream_services_reconnect_and_report_the_gap(
     alerts = fleet.alerts(rig, endpoint)
     rec = fleet.record(rig, endpoint, tmp_path / "rec")
     lst = fleet.listen(endpoint, fleet.keys(rig))
-    replay = fleet.replay(field_log, rig, endpoint, "2")
+    replay = fleet.replay(outage_log, rig, endpoint, "2")
 
     lst.wait("bit_state flowing", lambda: len(lst.items("bit_state")) >= 150, 20)
-    router.proc.kill()  # SIGKILL: no goodbye to the clients
-    killed = time.monotonic()
-    router.proc.wait(timeout=5)
-    time.sleep(1.5)
-    fleet.router(endpoint)
-    restarted = time.monotonic()
+    _, restart = fleet.restart_router(router, endpoint, 1.5)
+    killed, restarted = restart.killed_s, restart.back_s
 
     def fresh_after_restart() -> list:  # type: ignore[type-arg]
         return [
@@ -119,9 +103,9 @@ def test_router_restart_mid_stream_services_reconnect_and_report_the_gap(
 
 
 def test_downhole_outage_switches_to_surface_only_and_back_without_a_jump(
-    fleet, zenoh_router: str, field_log: Path
+    fleet, zenoh_router: str, outage_log: Path
 ) -> None:
-    log = read_log(field_log)
+    log = read_log(outage_log)
     downhole = [m for m in log.messages if m.topic == "downhole"]
     dh_t = np.array([m.log_time_ns for m in downhole])
     assert np.diff(dh_t).max() > 1.5e9, "the log must hold a downhole outage"
@@ -132,7 +116,7 @@ def test_downhole_outage_switches_to_surface_only_and_back_without_a_jump(
     rig = "outage"
     twin = fleet.twin(rig, zenoh_router)
     lst = fleet.listen(zenoh_router, fleet.keys(rig))
-    replay = fleet.replay(field_log, rig, zenoh_router, "4")
+    replay = fleet.replay(outage_log, rig, zenoh_router, "4")
     assert replay.proc.wait(timeout=60) == 0, replay.output
 
     def fresh() -> list[dict]:  # type: ignore[type-arg]
@@ -203,13 +187,13 @@ BOUNDED_ROUTER = (
 
 
 def test_a_slow_subscriber_does_not_stall_the_twin_and_its_losses_are_counted(
-    fleet, closed_endpoint: str, field_log: Path, tmp_path: Path
+    fleet, closed_endpoint: str, outage_log: Path, tmp_path: Path
 ) -> None:
     rig, endpoint = "slow", closed_endpoint
     config = tmp_path / "router.json5"
     config.write_text(BOUNDED_ROUTER)
     fleet.router(endpoint, "--config", str(config))
-    n_surface = read_log(field_log).counts()["surface"]
+    n_surface = read_log(outage_log).counts()["surface"]
     twin = fleet.twin(rig, endpoint)
     slow = subprocess.Popen(
         [sys.executable, "-c", SLOW_CONSUMER, endpoint, key(rig, "bit_state"), "0.01"],
@@ -221,7 +205,7 @@ def test_a_slow_subscriber_does_not_stall_the_twin_and_its_losses_are_counted(
         assert slow.stdout is not None and "ready" in slow.stdout.readline()
         lst = fleet.listen(endpoint, fleet.keys(rig))
         started = time.monotonic()
-        replay = fleet.replay(field_log, rig, endpoint, "10")
+        replay = fleet.replay(outage_log, rig, endpoint, "10")
         assert replay.proc.wait(timeout=60) == 0, replay.output
 
         def published() -> int:
