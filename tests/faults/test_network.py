@@ -44,7 +44,7 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
     twin = fleet.twin(rig, endpoint)
     rec = fleet.record(rig, endpoint, tmp_path / "rec")
     lst = fleet.listen(endpoint, _keys(rig))
-    replay = fleet.replay(outage_log, rig, endpoint, "1.5")
+    replay = fleet.replay(outage_log, rig, endpoint, "1.5", "--strict")
 
     lst.wait("surface flowing", lambda: len(lst.items("surface")) >= 150, 30)
     _, restart = fleet.restart_router(router, endpoint, DOWN_S)
@@ -65,7 +65,8 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
     )
     data_s = after_restart("surface")[0].recv_s - restart.back_s
     estimates_s = after_restart("bit_state", fresh=True)[0].recv_s - restart.back_s
-    assert replay.proc.wait(timeout=90) == 0, replay.output  # not --strict: counted, exit 0
+    code = replay.proc.wait(timeout=90)
+    assert code == 1 and "reached no subscriber (--strict)" in replay.output, replay.output
 
     # the replay said it was cut off and came back, and counted what it put meanwhile
     final = FINAL.search(replay.output)
@@ -111,10 +112,10 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
         f"{replay_nobody} before a subscriber was back; recorder: {rec_lost} "
         f"({rec_lost - replay_cut - replay_nobody:+d}: sent in the moments before a client "
         f"saw the link go or after the replay was back and the recorder not yet); twin: "
-        f"{twin_missed} surface samples",
+        f"{twin_missed} surface samples missed",
         "replay: warnings as it is cut off and back, the final line and health "
-        "(cut_off_<topic>, no_subscriber_<topic>, router_down_ms), exit 1 with --strict; "
-        "recorder: lost_<topic> from sequence gaps; twin: missed_surface, stale estimates",
+        f"(cut_off_*, no_subscriber_*, router_down_ms), exit {code} with --strict; "
+        "recorder: lost_* from sequence gaps; twin: missed_surface, stale estimates",
         f"samples through again {data_s:.2f} s and fresh estimates {estimates_s:.2f} s after "
         "the new router started",
     )
@@ -221,7 +222,7 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
     )
     fault_row(
         f"the twin service's host paused (SIGSTOP) for {resumed - paused:.0f} s during a replay",
-        f"{missed} of {n_surface} surface samples missed (the router did not hold them), "
+        f"{missed} of {n_surface} surface samples missed (sent while it was paused), "
         f"{dropped} dropped from its queue, {estimated} estimated: each one counted; "
         f"{session}",
         f"twin status while paused: {during_text}; once resumed the twin says its input "
@@ -264,6 +265,6 @@ def test_replay_to_nobody_warns_and_strict_fails(
         "twin replay with nothing subscribed",
         f"all {n} samples (sent to nobody)",
         "a warning after the wait for subscribers, the final line and health "
-        f"(no_subscriber_<topic>); exit {code}, with --strict exit {strict_code}",
+        f"(no_subscriber_*); exit {code}, with --strict exit {strict_code}",
         "nothing to recover: the samples went nowhere",
     )
