@@ -114,8 +114,9 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
         f"saw the link go or after the replay was back and the recorder not yet); twin: "
         f"{twin_missed} surface samples missed",
         "replay: warnings as it is cut off and back, the final line and health "
-        f"(cut_off_*, no_subscriber_*, router_down_ms), exit {code} with --strict; "
-        "recorder: lost_* from sequence gaps; twin: missed_surface, stale estimates",
+        f"(`cut_off_<topic>`, `no_subscriber_<topic>`, `router_down_ms`), exit {code} with "
+        "--strict; recorder: `lost_<topic>` from sequence gaps; twin: `missed_surface`, "
+        "stale estimates",
         f"samples through again {data_s:.2f} s and fresh estimates {estimates_s:.2f} s after "
         "the new router started",
     )
@@ -226,7 +227,7 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
         f"{dropped} dropped from its queue, {estimated} estimated: each one counted; "
         f"{session}",
         f"twin status while paused: {during_text}; once resumed the twin says its input "
-        f"was stale {stale_s:.1f} s and counts missed_surface, dropped_queue_full",
+        f"was stale {stale_s:.1f} s and counts `missed_surface`, `dropped_queue_full`",
         f"fresh estimates {back_s:.2f} s after SIGCONT, the service carries on",
     )
 
@@ -265,6 +266,6 @@ def test_replay_to_nobody_warns_and_strict_fails(
         "twin replay with nothing subscribed",
         f"all {n} samples (sent to nobody)",
         "a warning after the wait for subscribers, the final line and health "
-        f"(no_subscriber_*); exit {code}, with --strict exit {strict_code}",
+        f"(`no_subscriber_<topic>`); exit {code}, with --strict exit {strict_code}",
         "nothing to recover: the samples went nowhere",
     )
