@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 from collections import Counter
@@ -232,15 +233,16 @@ def replay_log(
     session: zenoh.Session,
     settings: ReplaySettings,
     stop: threading.Event | None = None,
-    say: Callable[[str], None] = print,
+    say: Callable[[str], None] | None = None,
 ) -> ReplayReport:
     """Publish a log on ``session`` until it ends (or ``stop`` is set) and report; ``say``
-    gets the warnings (nothing subscribes, the router or the subscribers lost and back)."""
+    gets the warnings (nothing subscribes, the router or the subscribers lost and back;
+    default: standard error, so they never mix with what a command prints)."""
     skipped: Counter[str] = Counter()
     items = _schedule(log, settings, skipped)
     if not items:
         raise ReplayError(f"{log.path}: no message to replay in the chosen window")
-    player = _Player(session, log, settings, items, dict(skipped), say)
+    player = _Player(session, log, settings, items, dict(skipped), say or _to_stderr)
     service = ServiceSettings(settings.rig_id, REPLAY_SERVICE, health_every_s=None, token=False)
     Runtime(session, service, player).run(stop or threading.Event())
     return player.report()
@@ -315,6 +317,10 @@ class _Reach:
         for listener in self._listeners:
             listener.undeclare()
         self.link.close()
+
+
+def _to_stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
 
 
 def _to_nobody(what: str, keys: frozenset[str]) -> str:

@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         say(how)
         with stop_on_signals() as stop:
-            report = replay_log(log, session, settings, stop, warn)
+            report = replay_log(log, session, settings, stop)
         say(report.text())
     finally:
         session.close()
