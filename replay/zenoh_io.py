@@ -132,18 +132,15 @@ class RouterLink:
     """Whether a session reaches a router now, and its outages so far (transport events).
 
     A ``put`` on a client cut off from its router succeeds and goes nowhere: this is how
-    its user knows. A session that is itself the router (embedded) is never cut off.
-    ``on_change(connected)`` is called on a Zenoh thread at each loss and return."""
+    its user knows. A session that is itself the router (embedded) is never cut off."""
 
-    def __init__(
-        self, session: zenoh.Session, on_change: Callable[[bool], None] | None = None
-    ) -> None:
+    def __init__(self, session: zenoh.Session) -> None:
         self._lock = threading.Lock()
-        self._on_change = on_change
-        self._routers: set[str] = set()
+        # seeded here: the listener's history of open transports may come a moment later
+        self._routers = {str(zid) for zid in session.info.routers_zid()}
         self._lost_at: float | None = None
         self._outages: list[float] = []
-        self.client = bool(session.info.routers_zid())
+        self.client = bool(self._routers)
         self._listener = session.info.declare_transport_events_listener(self._event, history=True)
 
     def _event(self, event: zenoh.TransportEvent) -> None:
@@ -156,14 +153,11 @@ class RouterLink:
             else:
                 self._routers.discard(str(event.transport.zid))
             now = bool(self._routers)
-            lost, back = was and not now, now and not was and self._lost_at is not None
-            if lost:
+            if was and not now:
                 self._lost_at = time.monotonic()
-            elif back and self._lost_at is not None:
+            elif now and not was and self._lost_at is not None:
                 self._outages.append(time.monotonic() - self._lost_at)
                 self._lost_at = None
-        if (lost or back) and self._on_change is not None:
-            self._on_change(now)
 
     @property
     def connected(self) -> bool:
