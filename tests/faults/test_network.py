@@ -135,7 +135,7 @@ def _status(endpoint: str, rig: str) -> dict[str, Any]:
             "--rig-id",
             rig,
             "--wait",
-            "2",
+            "3",
             "--json",
         ],
         capture_output=True,
@@ -208,14 +208,8 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
     assert estimated + missed + dropped == n_surface  # every sample estimated or counted
     stale_s = float(twin.wait_for(r"surface input back after ([\d.]+) s stale", 10).group(1))
     assert twin.proc.poll() is None, twin.output
-    during_text = (
-        "not listed"
-        if during is None
-        else f"alive {'yes' if during['alive'] else 'no'}, status {during['status'] or 'none'}, "
-        f"last health {during['health_age_s'] or 0:.1f} s old"
-        if during["status"]
-        else f"alive {'yes' if during['alive'] else 'no'}, no health report"
-    )
+    assert during is not None and during["alive"] and during["status"] == "silent", during
+    during_text = f"alive, status silent ({during['message']})"
     print(
         f"SIGSTOP {resumed - paused:.1f} s: twin status during it: {during_text}; estimates "
         f"{back_s:.2f} s after SIGCONT; estimated {estimated}, missed {missed}, dropped "

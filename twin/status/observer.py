@@ -5,7 +5,8 @@ message rates per topic over a sliding window, the first and last health report 
 service (counter rates are their difference over the reports' time), the latest measured
 (downhole) and estimated (``bit_state``) bit speed with the filter's mode and innovation
 NIS mean, the active alerts and the last one. Live services are those holding a liveliness
-token ``drill/<rig>/alive/<service>``.
+token ``drill/<rig>/alive/<service>``; one that holds it but has sent no health report for
+``SILENT_AFTER_S`` (while watched) is shown with the status ``silent``.
 
 The stick-slip index (``twin.analysis.stick_slip``) is taken over the estimated bit speed
 of the last ``SS_WINDOW_S``, against the surface set point (or the surface speed when the
@@ -26,6 +27,7 @@ import zenoh
 from replay import TransportError, codec
 from replay.channels import top_speed_reference_rpm
 from replay.player import REPLAY_SERVICE
+from replay.service import HEALTH_EVERY_S
 from replay.topics import (
     ALERT,
     BIT_STATE,
@@ -44,6 +46,10 @@ SS_WINDOW_S = 20.0  # data time of bit speed behind the computed SS index
 RATE_WINDOW_S = 2.0  # wall time behind the live message rates
 DROP_PREFIXES = ("dropped", "missed", "lost")
 REJECT_PREFIX = "rejected_"
+# A live service reports every HEALTH_EVERY_S; twice that without a report while its token
+# holds means a stuck or paused process (the token lives in the router until the lease ends).
+SILENT_AFTER_S = 2.0 * HEALTH_EVERY_S
+SILENT = "silent"
 RATE_PREFIXES = ("received", "processed", "published")
 
 
@@ -75,7 +81,7 @@ class ServiceStatus:
     rig_id: str
     service: str
     alive: bool
-    status: str | None = None  # of the last health report
+    status: str | None = None  # of the last health report, or SILENT
     message: str = ""
     uptime_s: float | None = None
     lag_s: float | None = None
@@ -237,22 +243,40 @@ class Observer:
     ) -> RigStatus:
         services = sorted({s for r, s in alive if r == rig_id} | set(rig.health))
         rows = []
+        watched_s = now - self._started
         for name in services:
             h = rig.health.get(name)
+            is_alive = (rig_id, name) in alive
             if h is None:
-                rows.append(ServiceStatus(rig_id, name, alive=True))
+                silent = is_alive and watched_s >= SILENT_AFTER_S
+                rows.append(
+                    ServiceStatus(
+                        rig_id,
+                        name,
+                        alive=True,
+                        status=SILENT if silent else None,
+                        message=f"no health report in {watched_s:.1f} s of watching"
+                        if silent
+                        else "",
+                    )
+                )
                 continue
             c = dict(h.last.get("counters", {}))
+            age_s = now - h.received_s
+            silent = is_alive and h.last["status"] != "finished" and age_s > SILENT_AFTER_S
             rows.append(
                 ServiceStatus(
                     rig_id,
                     name,
-                    alive=(rig_id, name) in alive,
-                    status=h.last["status"],
-                    message=h.last.get("message", ""),
+                    alive=is_alive,
+                    status=SILENT if silent else h.last["status"],
+                    message=f"last health report {age_s:.1f} s ago (it said "
+                    f"{h.last['status']}: {h.last.get('message', '')})"
+                    if silent
+                    else h.last.get("message", ""),
                     uptime_s=h.last.get("uptime_s"),
                     lag_s=h.last.get("lag_s"),
-                    health_age_s=now - h.received_s,
+                    health_age_s=age_s,
                     rates_hz=counter_rates(h.first, h.last),
                     drops={k: v for k, v in c.items() if k.startswith(DROP_PREFIXES) and v},
                     rejects={k: v for k, v in c.items() if k.startswith(REJECT_PREFIX) and v},
