@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
         out=args.out,
         with_score=args.score,
     )
+    for gap in run_.gaps:
+        print(f"twin estimate: {args.log}: {gap.describe(run_.t0_ns)}", file=sys.stderr)
     if scores is not None:
         print(json.dumps(scores, indent=1))
     else:

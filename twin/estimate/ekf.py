@@ -139,13 +139,17 @@ class Ekf:
             surface_at_k=(),
         )
 
-    def restart(self, e: EkfState, s: Sample) -> EkfState:
-        """Start over at ``s`` on the same grid step, with the last input and WOB (a
-        re-initialization on a downhole sample keeps the last surface input)."""
-        fresh = self.start(s, e.u, e.wob_n, e.wob_from_surface, e.w_ref_rad_s)
-        return evolve(
-            fresh, k=e.k, tob_nm=e.tob_nm, bit_spread=e.bit_spread, surface_at_k=e.surface_at_k
-        )
+    def restart(self, e: EkfState, s: Sample, k: int | None = None) -> EkfState:
+        """Start over at ``s`` with the last input and WOB (a re-initialization on a
+        downhole sample keeps the last surface input): on the same grid step, or on step
+        ``k`` after a gap (with the sample's input, the step before is no longer held)."""
+        if k is None:
+            fresh = self.start(s, e.u, e.wob_n, e.wob_from_surface, e.w_ref_rad_s)
+            return evolve(
+                fresh, k=e.k, tob_nm=e.tob_nm, bit_spread=e.bit_spread, surface_at_k=e.surface_at_k
+            )
+        u = s.u if s.u is not None else e.u
+        return evolve(self.start(s, u, e.wob_n, e.wob_from_surface, e.w_ref_rad_s), k=k)
 
     def top_speed(self, s: Sample) -> float:
         """The top speed a surface sample gives (its input or its measured speed)."""

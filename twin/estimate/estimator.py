@@ -15,6 +15,7 @@ from twin.estimate.output import BitEstimate, Outputs
 from twin.estimate.process import ProcessModel, coarse_chain
 from twin.estimate.smoother import FixedLagSmoother, SmoothedEstimate, Smoother
 from twin.frozen import evolve
+from twin.gaps import Gap, kept
 from twin.physics.model import Model
 from twin.rig import LumpedChain
 
@@ -28,6 +29,7 @@ class Step:
     estimates: tuple[BitEstimate, ...]
     smoothed: tuple[SmoothedEstimate, ...]
     events: tuple[str, ...]
+    gaps: tuple[Gap, ...] = ()
 
 
 def build_filter(chain: LumpedChain, model: Model, config: FilterConfig) -> Filter:
@@ -56,6 +58,7 @@ class Estimator:
         self.smoother = self._smoother()
         self.counters: Counter[str] = Counter()
         self.last: BitEstimate | None = None
+        self.gaps: tuple[Gap, ...] = ()  # the most recent restarts after a gap
 
     @property
     def model(self) -> Model:
@@ -77,16 +80,29 @@ class Estimator:
     def finish(self) -> Step:
         self.state, out = self.filter.flush(self.state)
         step = self._after(out)
-        return Step(step.estimates, step.smoothed + tuple(self.smoother.flush()), step.events)
+        return Step(
+            step.estimates, step.smoothed + tuple(self.smoother.flush()), step.events, step.gaps
+        )
 
     def _after(self, out: Outputs) -> Step:
         for e in out.events:
             self.counters[e.split(":")[0]] += 1
+        for g in out.gaps:
+            self.counters["gaps"] += 1
+            self.gaps = kept(self.gaps, g)
         if out.estimates:
             self.last = out.estimates[-1]
             self.counters["estimates"] += len(out.estimates)
         smoothed = tuple(self.smoother.push(out.records))
-        return Step(out.estimates, smoothed, out.events)
+        return Step(out.estimates, smoothed, out.events, out.gaps)
+
+    def describe(self, gap: Gap) -> str:
+        """One line for a gap, its times from the filter's start."""
+        return gap.describe(self.state.t0_ns or 0)
+
+    def gap_spans(self) -> list[dict[str, float]]:
+        """The recent gaps, times in s from the filter's start."""
+        return [g.to_dict(self.state.t0_ns or 0) for g in self.gaps]
 
     def reload(self, model: Model) -> bool:
         """Swap the model keeping the string state and covariance when the state layout

@@ -9,6 +9,14 @@ until the first surface sample with a WOB starts the filter, ``Running`` after. 
 older than the filter's time is stale and dropped (counted). The filter runs on a fixed
 grid of ``dt_s``: a sample is applied at the nearest grid time not before the filter's
 time.
+
+Gaps (``twin.gaps``): a surface sample more than ``gap_s`` (a few stick-slip periods of the
+model's string) after the filter's time, or before it (the source's clock stepped back), is
+a restart, never a walk through the pause: the filter starts over at that sample on its
+grid step, as on a re-initialization, and hands over the step before the gap so the
+smoother's chain ends there. A downhole sample that far ahead waits for the surface clock
+and is dropped (``ahead_downhole``). Each restart is one ``Gap`` in ``Outputs.gaps``. The
+cost is therefore bounded by the data, not by the time span.
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ from twin.estimate.output import (
 from twin.estimate.process import ProcessModel
 from twin.estimate.reorder import ReorderWindow
 from twin.frozen import evolve
+from twin.gaps import Gap, gap_bound_s, stick_slip_period_s
 
 
 @dataclass(frozen=True)
@@ -84,6 +93,8 @@ class Filter:
         self.n = process.n
         self.ib = process.bit_index
         self.travel_s = process.travel_time_s()
+        # a first-mode period is four travel times (``ProcessModel.travel_time_s``)
+        self.gap_s = gap_bound_s(stick_slip_period_s(4.0 * self.travel_s))
 
     def initial_state(self) -> FilterState:
         return Waiting()
@@ -99,11 +110,17 @@ class Filter:
         s = sample(msg, t0_ns, self.config, self.process)
         if s is None:
             return state, Outputs()
-        window = state.window.seen(s)
+        before = Outputs()
         if isinstance(state, Running) and s.t_s < self._stale_before(state):
-            return evolve(state, window=window), Outputs(events=(f"stale_{s.stream}",))
-        state = evolve(state, window=window.hold(s))
-        return self._release(state, flush=False)
+            if not self._is_gap(state, s):
+                window = state.window.seen(s)
+                return evolve(state, window=window), Outputs(events=(f"stale_{s.stream}",))
+            # the clock stepped back: what is held goes first, the newer times are forgotten
+            state, before = self._release(state, flush=True)
+            state = evolve(state, window=ReorderWindow())
+        state = evolve(state, window=state.window.seen(s).hold(s))
+        state, out = self._release(state, flush=False)
+        return state, _joined(before, out)
 
     def flush(self, state: FilterState) -> tuple[FilterState, Outputs]:
         """Process everything still in the reorder window and hand over the current grid
@@ -117,14 +134,43 @@ class Filter:
         estimates: list[BitEstimate] = []
         records: list[GridStep] = []
         events: list[str] = []
+        gaps: list[Gap] = []
         while (released := state.window.release(self.config.reorder_window_s, flush)) is not None:
             window, head = released
-            state, est, recs, ev = self._apply(evolve(state, window=window), head)
+            state = evolve(state, window=window)
+            if isinstance(state, Running) and self._is_gap(state, head):
+                if head.stream != SURFACE:
+                    events.append(f"ahead_{head.stream}")  # waits for the surface clock
+                    continue
+                state, gap, rec = self._after_gap(state, head)
+                records.append(rec)
+                gaps.append(gap)
+            state, est, recs, ev = self._apply(state, head)
             records += recs
             events += ev
             if est is not None:
-                estimates.append(est)
-        return state, Outputs(tuple(estimates), tuple(records), tuple(events))
+                restarted = bool(gaps) and gaps[-1].to_ns == head.t_ns
+                estimates.append(replace(est, reinitialized=True) if restarted else est)
+        return state, Outputs(tuple(estimates), tuple(records), tuple(events), tuple(gaps))
+
+    def _is_gap(self, state: Running, s: Sample) -> bool:
+        """Whether ``s`` lies more than a gap away from the filter's time, either way."""
+        return abs(s.t_s - self.kf.grid_t(state.ekf.k)) > self.gap_s
+
+    def _after_gap(self, state: Running, s: Sample) -> tuple[Running, Gap, GridStep]:
+        """The filter started over at surface sample ``s`` on its grid step, the gap, and
+        the record of the step before it (the smoother's chain ends there)."""
+        e = state.ekf
+        gap = Gap(state.t0_ns + round(self.kf.grid_t(e.k) * 1e9), s.t_ns)
+        fresh = self.kf.restart(e, s, k=round(s.t_s / self.config.dt_s))
+        after = evolve(
+            state,
+            ekf=fresh,
+            nis={},
+            last_downhole_s=-math.inf,
+            last_surface_s=-math.inf,  # the pause is no surface interval
+        )
+        return after, gap, self._record(state, e)
 
     def _stale_before(self, state: Running) -> float:
         """Samples before this time (s) come too late for the filter."""
@@ -247,3 +293,9 @@ class Filter:
         """Whether the surface rate can resolve stick-slip (about ten samples a cycle)."""
         interval = state.surface_interval_s
         return interval is None or interval <= RESOLVE_FRACTION_OF_TRAVEL * self.travel_s
+
+
+def _joined(a: Outputs, b: Outputs) -> Outputs:
+    return Outputs(
+        a.estimates + b.estimates, a.records + b.records, a.events + b.events, a.gaps + b.gaps
+    )

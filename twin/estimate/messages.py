@@ -113,14 +113,17 @@ def health_fields(
     lag_s: float | None = None,
     input_age_s: float | None = None,
     extra: str = "",
+    info: str = "",
 ) -> dict[str, Any]:
-    """A health message: status from re-initializations and resolution, all counters."""
+    """A health message: status from re-initializations and resolution, all counters;
+    ``extra`` degrades the status, ``info`` (what happened, e.g. the last gap) does not."""
     flat = {k.replace(" ", "_"): int(v) for k, v in counters.items()}
     for topic, c in decoder_counts.items():
         for reason, n in c.items():
             flat[f"{'received' if reason == 'accepted' else 'rejected_' + reason}_{topic}"] = n
     notes = [n for n in (resolution_note(travel_s, interval_s), extra) if n]
     status = "finished" if finished else ("degraded" if notes or not resolved else "ok")
+    notes += [info] if info else []
     fields: dict[str, Any] = {
         "t_ns": int(t_ns if t_ns is not None else time.time_ns()),
         "service": service,

@@ -28,6 +28,7 @@ from twin.estimate.estimator import Estimator
 from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
+from twin.gaps import Gap
 from twin.physics.model import Model
 from twin.rig import LumpedChain, parse_rig
 
@@ -92,6 +93,12 @@ class Run:
     decoder_counts: Mapping[str, Mapping[str, int]]
     resolved: bool
     smoother_lag_s: float
+    gaps: tuple[Gap, ...] = ()  # every restart after a pause in the data
+    t0_ns: int = 0  # the filter's start, the origin of the gaps' times
+
+    def gap_report(self) -> dict[str, Any]:
+        """The gaps for a JSON output: count and spans (s from the filter's start)."""
+        return {"gaps": len(self.gaps), "gap_spans": [g.to_dict(self.t0_ns) for g in self.gaps]}
 
 
 def run_log(
@@ -107,6 +114,7 @@ def run_log(
     decoder = codec.Decoder(clock_ns=None)
     estimates: list[BitEstimate] = []
     smoothed: list[SmoothedEstimate] = []
+    gaps: list[Gap] = []
     topics = {SURFACE.name, DOWNHOLE.name}
     for m in log.in_time_order():
         if m.topic not in topics:
@@ -117,9 +125,11 @@ def run_log(
         step = est.push(msg)
         estimates += step.estimates
         smoothed += step.smoothed
+        gaps += step.gaps
     step = est.finish()
     estimates += step.estimates
     smoothed += step.smoothed
+    gaps += step.gaps
     resolved = est.filter.resolves(est.state)
     if out is not None:
         _write(out, log, est, estimates, smoothed, decoder, resolved)
@@ -130,6 +140,8 @@ def run_log(
         decoder.counts(),
         resolved,
         est.smoother_lag_s,
+        tuple(gaps),
+        est.state.t0_ns or 0,
     )
 
 
@@ -232,6 +244,7 @@ def score(run: Run, log: Log, skip_s: float = 10.0) -> dict[str, Any]:
         "stick_slip_resolved": run.resolved,
         "smoother_lag_s": run.smoother_lag_s,
         "reinitializations": int(run.counters.get("reinit", 0)),
+        **run.gap_report(),
     }
     for label, items in (("realtime", run.estimates), ("smoothed", run.smoothed)):
         rows = [e for e in items if e.t_ns >= start]

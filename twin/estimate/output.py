@@ -9,6 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from twin.gaps import Gap
+
 FUSED = "fused"
 SURFACE_ONLY = "surface-only"
 
@@ -64,6 +66,7 @@ class Outputs:
     estimates: tuple[BitEstimate, ...] = ()
     records: tuple[GridStep, ...] = ()
     events: tuple[str, ...] = ()  # "stale_downhole", "reinit: ...", ...
+    gaps: tuple[Gap, ...] = ()  # restarts after a pause in the data (``twin.gaps``)
 
 
 def bit_variance(p_bit: float, spread: float) -> float:
