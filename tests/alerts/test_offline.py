@@ -130,7 +130,7 @@ def test_formation_change_in_full_stick_slip_detected_within_10_s(
     )
 
 
-def test_cli_prints_the_scorable_json_list(make_log: MakeLog) -> None:
+def test_cli_prints_the_scorable_json_alerts_and_gaps(make_log: MakeLog) -> None:
     path = make_log("aberdeen-onoff", 3, (("formation_change", {"t": 100.0, "mu_scale": 1.25}),))
     done = subprocess.run(
         [
@@ -150,7 +150,9 @@ def test_cli_prints_the_scorable_json_list(make_log: MakeLog) -> None:
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    out = json.loads(done.stdout)
+    doc = json.loads(done.stdout)
+    assert doc["gaps"] == 0 and doc["gap_spans"] == []
+    out = doc["alerts"]
     assert {r["kind"] for r in out} == {"stick_slip", "formation_change"}
     for r in out:
         assert set(r) >= {

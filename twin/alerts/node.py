@@ -10,6 +10,12 @@ Messages are validated ``replay.codec.Message`` of the topics ``surface``, ``dow
 A source counts as arriving when its last sample is at most ``source_timeout_s`` older than
 the sample at hand. Downhole samples flagged ``spike`` are skipped. Time advances with the
 bit speed samples: each one may trigger an evaluation (every ``eval_every_s``).
+
+Gaps (``twin.gaps``): a bit speed sample more than ``gap_bound_s`` of the measured stick-slip
+period away from the previous one (either way) is a restart: the stick-slip and formation
+windows start empty, so no index or baseline mixes data across the pause; a raised stick-slip
+alert is cleared at the last sample before the gap (its message says so). The node counts
+the gaps and keeps the recent ones (``NodeState.gaps``).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from twin.alerts.operating import Operating, OperatingSettings
 from twin.alerts.stickslip import CLASSES, Evaluation, StickSlipSettings, StickSlipState
 from twin.analysis.stability import StabilityMap
 from twin.frozen import evolve
+from twin.gaps import Gap, gap_bound_s, kept
 
 BIT_SOURCES = ("auto", "downhole", "bit_state")
 SEVERITY = {"none": "info", "mild": "info", "moderate": "warning", "severe": "critical"}
@@ -78,6 +85,9 @@ class NodeState:
     last_omega_rad_s: float | None = None
     active: Active | None = None
     formation_id: str | None = None
+    last_speed_ns: int | None = None  # the last bit speed sample
+    gap_count: int = 0
+    gaps: tuple[Gap, ...] = ()  # the most recent
 
 
 def _fresh(last_s: float, t_s: float, s: AlertSettings) -> bool:
@@ -117,6 +127,9 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
             tob = f["tob_nm"]
     else:
         return st, []
+    out: list[dict[str, Any]] = []
+    if speed is not None:
+        st, out = _restart_on_gap(st, msg.t_ns)
     omega = speed if speed is not None else st.last_omega_rad_s
     fm, ss = st.fm, st.ss
     wob = f.get(DOWNHOLE_WOB.field) if msg.topic == "downhole" else None
@@ -136,10 +149,35 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
         last_downhole_s=last_dh,
         last_bit_state_s=last_bs,
         last_omega_rad_s=omega,
+        last_speed_ns=msg.t_ns if speed is not None else st.last_speed_ns,
     )
     if speed is None or t_s < ss.next_eval_s:
+        return st, out
+    st, alerts = _evaluate(st, msg.t_ns)
+    return st, out + alerts
+
+
+def _restart_on_gap(st: NodeState, t_ns: int) -> tuple[NodeState, list[dict[str, Any]]]:
+    """The node with empty windows when bit speed sample ``t_ns`` comes after a gap (and the
+    clear of a raised stick-slip alert), else as it is."""
+    last = st.last_speed_ns
+    if last is None or abs(t_ns - last) * 1e-9 <= gap_bound_s(st.ss.period_s):
         return st, []
-    return _evaluate(st, msg.t_ns)
+    gap = Gap(last, t_ns)
+    out: list[dict[str, Any]] = []
+    if st.active is not None and st.ss.last is not None:
+        alert = _ss_fields(st, st.ss.last, st.active, "cleared", last)
+        alert["message"] = f"cleared: {abs(gap.duration_s):.1f} s without data (gap)"
+        out.append(alert)
+    fresh = evolve(
+        st,
+        ss=StickSlipState(),
+        fm=FormationState(),
+        active=None,
+        gap_count=st.gap_count + 1,
+        gaps=kept(st.gaps, gap),
+    )
+    return fresh, out
 
 
 def _evaluate(st: NodeState, t_ns: int) -> tuple[NodeState, list[dict[str, Any]]]:

@@ -32,6 +32,7 @@ from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
 from twin.errors import EXPECTED_ERRORS
+from twin.gaps import Gap
 from twin.rig import parse_rig
 
 INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
@@ -43,6 +44,7 @@ class OfflineResult:
     records: list[dict[str, Any]]  # one per alert instance
     counts: dict[str, dict[str, int]]  # decoder counts per topic
     t0_ns: int
+    gaps: tuple[Gap, ...] = ()  # every restart of the node after a pause in the data
 
     def report(self) -> str:
         return format_counts(self.counts)
@@ -104,10 +106,14 @@ def run_offline(
     decoder = Decoder(clock_ns=None)
     state = NodeState(config=config)
     alerts: list[dict[str, Any]] = []
+    gaps: list[Gap] = []
     for msg in decoded(logs, decoder):
+        before = state.gap_count
         state, out = step(state, msg)
         alerts.extend(out)
-    return OfflineResult(alerts, records(alerts, t0), decoder.counts(), t0)
+        if state.gap_count > before:
+            gaps.append(state.gaps[-1])
+    return OfflineResult(alerts, records(alerts, t0), decoder.counts(), t0, tuple(gaps))
 
 
 def records(alerts: list[dict[str, Any]], t0_ns: int) -> list[dict[str, Any]]:
@@ -176,4 +182,12 @@ def _formation_evidence(
 
 
 def dumps(result: OfflineResult) -> str:
-    return json.dumps(result.records, indent=1)
+    """The alert records with the gaps the node restarted after (s from the log's start)."""
+    return json.dumps(
+        {
+            "alerts": result.records,
+            "gaps": len(result.gaps),
+            "gap_spans": [g.to_dict(result.t0_ns) for g in result.gaps],
+        },
+        indent=1,
+    )

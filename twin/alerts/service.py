@@ -150,8 +150,9 @@ class AlertService(Worker):
             "t_ns": time.time_ns(),
             "service": SERVICE,
             "status": status,
-            "counters": {**self._totals(), **self._seq.counts()},
+            "counters": {**self._totals(), **self._seq.counts(), "gaps": self._state.gap_count},
             "lag_s": max(self._lag_s, 0.0),
+            **({"message": f"last {self._state.gaps[-1].describe()}"} if self._state.gaps else {}),
         }
 
 

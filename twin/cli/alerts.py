@@ -123,6 +123,8 @@ def _offline(args: argparse.Namespace) -> int:
 
     result = run_offline(args.offline, _config(args, None), args.estimates)
     print(result.report(), file=sys.stderr)
+    for gap in result.gaps:
+        print(f"twin alerts: {args.offline}: {gap.describe(result.t0_ns)}", file=sys.stderr)
     if args.json:
         print(dumps(result))
         return 0
