@@ -238,6 +238,10 @@ class Decoder:
         self._last_ns[stream] = msg.t_ns
         return msg
 
+    def restart(self, topic: str, service: str = "") -> None:
+        """Forget the last accepted time of a stream (its source's clock was reset)."""
+        self._last_ns.pop((topic, service), None)
+
     def counts(self) -> dict[str, dict[str, int]]:
         """Per topic: accepted and each reject reason seen."""
         return {t: dict(c) for t, c in self._counts.items()}

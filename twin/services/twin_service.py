@@ -27,6 +27,15 @@ rather than wait for a slow subscriber. A message the decoder refuses is counted
 reason (``rejected_<reason>_<topic>``); an error while stepping is counted (``errors``)
 and the service goes on. On a stop it works off what is queued for at most
 ``replay.service.STOP_DRAIN_S``.
+
+Gaps and clock steps (``twin.gaps``, the filter's ``gap_s``). A pause in the input longer
+than the gap bound, or a forward step of the source's clock, restarts the filter at the
+first sample after it (``gaps`` in health, the last one in its message, one line said per
+gap). A step back of a stream's clock by less than the bound makes its samples
+``backwards`` rejects until its time passes the last accepted one (at most a bound's worth
+of data); a step back by more is the source's clock reset: the stream starts over at that
+sample (``clock_steps_back``) and so does the filter, instead of rejecting samples for as
+long as the step was.
 """
 
 from __future__ import annotations
@@ -123,6 +132,7 @@ class TwinService(Worker):
         }
         self._lock = threading.Lock()
         self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
+        self._last_ns: dict[str, int] = {}  # the last accepted sample time per stream
         self.counters: Counter[str] = Counter()
         self.reload_requested = threading.Event()
         self._latency_s: deque[float] = deque(maxlen=LATENCY_WINDOW)
@@ -181,13 +191,32 @@ class TwinService(Worker):
         """One input sample: count its sequence number, decode and validate, enqueue."""
         self._seq.see(topic, decode_seq(attachment))
         with self._lock:
-            msg = self._decoders[topic].decode(topic, payload)
+            decoder = self._decoders[topic]
+            msg = decoder.decode(topic, payload)
+            if isinstance(msg, codec.Reject) and msg.reason == codec.BACKWARDS:
+                msg = self._stepped_back(topic, payload, decoder) or msg
         if isinstance(msg, codec.Reject):
             return
+        self._last_ns[topic] = msg.t_ns
         now = time.monotonic()
         if topic == SURFACE.name:
             self._last_surface = now
         self._inbox.put((topic, msg, now))
+
+    def _stepped_back(
+        self, topic: str, payload: bytes, decoder: codec.Decoder
+    ) -> codec.Message | None:
+        """The sample when its stream's clock stepped back by more than the gap bound (the
+        stream then starts over at it), else None (a ``backwards`` reject)."""
+        msg = codec.parse(topic, payload)
+        last = self._last_ns.get(topic)
+        gap_s = self.estimator.filter.gap_s
+        if not isinstance(msg, codec.Message) or last is None or last - msg.t_ns <= gap_s * 1e9:
+            return None
+        decoder.restart(topic)
+        self.counters["clock_steps_back"] += 1
+        again = decoder.decode(topic, payload)
+        return again if isinstance(again, codec.Message) else None
 
     def pending(self) -> int:
         return len(self._inbox) + sum(len(q) for q in self._queues.values())
@@ -281,6 +310,8 @@ class TwinService(Worker):
             if ev.startswith("reinit"):
                 self._note = ev
                 self.say(f"twin run: {ev}")
+        for gap in step.gaps:
+            self.say(f"twin run: {gap.describe()}")
 
     def _publish_smoothed(self, smoothed: Iterable[SmoothedEstimate]) -> None:
         name = self.estimator.model.name
@@ -397,4 +428,9 @@ class TwinService(Worker):
             lag_s=self._lag_s,
             input_age_s=time.monotonic() - self._last_surface,
             extra=self._note,
+            info=self._gap_note(),
         )
+
+    def _gap_note(self) -> str:
+        gaps = self.estimator.gaps
+        return f"last {gaps[-1].describe()}" if gaps else ""
