@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from replay import codec
+
 GAP_PERIODS = 3.0
 STICK_SLIP_PER_MODE_PERIOD = 0.17 / 0.13
 GAP_FLOOR_S = 10.0
@@ -72,3 +74,40 @@ GAPS_KEPT = 20  # recent gaps a long-lived consumer keeps for its reports
 def kept(gaps: tuple[Gap, ...], gap: Gap) -> tuple[Gap, ...]:
     """``gaps`` with ``gap`` added, the most recent ``GAPS_KEPT`` only."""
     return (*gaps, gap)[-GAPS_KEPT:]
+
+
+class ClockStepDecoder:
+    """A ``replay.codec.Decoder`` whose stream starts over when its source's clock steps
+    back by more than ``bound_s``: a smaller step makes ``backwards`` rejects until the
+    stream passes its last accepted time (at most ``bound_s`` of data), a larger one is a
+    reset of the source's clock, for which rejecting would lose as much data as the step.
+    The sample that shows such a step is counted among the ``backwards`` rejects, then
+    accepted; ``steps_back`` counts the steps."""
+
+    def __init__(self, decoder: codec.Decoder, bound_s: float) -> None:
+        self.decoder = decoder
+        self.bound_ns = bound_s * 1e9
+        self.steps_back = 0
+        self._last_ns: dict[str, int] = {}
+
+    def decode(self, topic: str, data: bytes | str) -> codec.Message | codec.Reject:
+        msg = self.decoder.decode(topic, data)
+        backwards = isinstance(msg, codec.Reject) and msg.reason == codec.BACKWARDS
+        if backwards and self._reset(topic, data):
+            msg = self.decoder.decode(topic, data)
+        if isinstance(msg, codec.Message):
+            self._last_ns[topic] = msg.t_ns
+        return msg
+
+    def _reset(self, topic: str, data: bytes | str) -> bool:
+        """Whether a ``backwards`` sample shows a reset of the clock (its stream restarted);
+        parsed again only then, so the accepted path costs what it did."""
+        parsed = codec.parse(topic, data)
+        last = self._last_ns.get(topic)
+        if not isinstance(parsed, codec.Message) or last is None:
+            return False
+        if last - parsed.t_ns <= self.bound_ns:
+            return False
+        self.decoder.restart(topic)
+        self.steps_back += 1
+        return True

@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 
 from replay.mcaplog import LogWriter, read_log
+from tests.services.conftest import Fleet
+from tests.services.conftest import fleet as services_fleet  # noqa: F401 (a fixture)
 from twin.data import model_path
 from twin.generator import GenerateSettings, generate
 
@@ -19,9 +21,9 @@ GAP_AT_S = 10_000.0
 OFFLINE_TIMEOUT_S = 120.0  # stepping the grid through the gap took longer than this
 
 
-def _rewritten(src: Path, out: Path, offset_s: Callable[[float], float | None]) -> Path:
-    """``src`` with each message's payload ``t_ns`` moved by ``offset_s(t)`` (t: s from the
-    first message; None drops it); ``shift_log_time`` moves the log time too."""
+def _rewritten(src: Path, out: Path, offset_s: Callable[[float], float]) -> Path:
+    """``src`` with each message's payload ``t_ns`` (the source's clock) moved by
+    ``offset_s(t)``, t in s from the first message; the log times (receipt) stay."""
     log = read_log(src)
     msgs = log.in_time_order()
     t0 = msgs[0].log_time_ns
@@ -30,8 +32,6 @@ def _rewritten(src: Path, out: Path, offset_s: Callable[[float], float | None]) 
             w.add_metadata(name, value)
         for m in msgs:
             off = offset_s((m.log_time_ns - t0) * 1e-9)
-            if off is None:
-                continue
             fields = json.loads(m.data)
             if "t_ns" in fields:
                 fields["t_ns"] += round(off * 1e9)
@@ -101,4 +101,69 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
         f"`twin estimate --score` and `twin alerts --offline --json`: gaps "
         f"{scores['gaps']}, span {span['from_s']:.1f}-{span['to_s']:.0f} s; one stderr line each",
         "estimator and alert node restart at the first sample after the gap, in seconds",
+    )
+
+
+# the source's clock: right until 8 s, +1 h from 8 s, 10 s back from 16 s, reset at 28 s
+FORWARD_S, BACK_S, RESET_S = 8.0, 16.0, 28.0
+CLOCK_STEP_S, STEP_BACK_S = 3600.0, 10.0
+
+
+def _source_clock(t: float) -> float:
+    if t < FORWARD_S:
+        return 0.0
+    if t < BACK_S:
+        return CLOCK_STEP_S
+    return CLOCK_STEP_S - STEP_BACK_S if t < RESET_S else 0.0
+
+
+def test_a_clock_step_at_the_source_restarts_the_live_twin_forward_and_back(
+    services_fleet: Fleet,  # noqa: F811 (the imported fixture)
+    zenoh_router: str,
+    base_log: Path,
+    tmp_path: Path,
+    fault_row: Callable[..., None],
+) -> None:
+    log = _rewritten(base_log, tmp_path / "clock.mcap", _source_clock)
+    rig = "clock"
+    twin = services_fleet.twin(rig, zenoh_router)
+    lst = services_fleet.listen(zenoh_router, services_fleet.keys(rig))
+    replay = services_fleet.replay(log, rig, zenoh_router, "2")
+    assert replay.proc.wait(timeout=120) == 0, replay.output
+
+    def counters() -> dict[str, int]:
+        return services_fleet.counters(lst.last_json("twin"))
+
+    n_surface = sum(1 for m in read_log(log).messages if m.topic == "surface")
+    lst.wait(
+        "twin health with every surface sample",
+        lambda: (
+            counters().get("received_surface", 0) + counters().get("rejected_backwards_surface", 0)
+            >= n_surface
+        ),
+        30,
+    )
+    c = counters()
+    health = lst.last_json("twin")
+    # forward +1 h and the reset back: two restarts; the 10 s step back: rejects
+    assert c["gaps"] == 2, c
+    assert c["clock_steps_back"] >= 1, c
+    rejected = c["rejected_backwards_surface"]
+    assert 0.8 * STEP_BACK_S * 50 <= rejected <= 1.2 * STEP_BACK_S * 50, c
+    assert "gap:" in health.get("message", ""), health
+    twin.wait_for("gap: no data", 5)
+    twin.wait_for("gap: the clock stepped back", 5)
+    t0 = read_log(log).in_time_order()[0].log_time_ns
+    fresh = [g.json() for g in lst.items("bit_state") if not g.json().get("stale")]
+    rel = [(b["t_ns"] - t0) * 1e-9 for b in fresh]
+    # estimates in every stretch of the source clock: before, after +1 h, after the reset
+    after_forward = [t for t in rel if t > CLOCK_STEP_S + FORWARD_S]
+    after_reset = [t for t in rel if RESET_S < t < CLOCK_STEP_S]
+    assert any(t < FORWARD_S for t in rel) and after_forward and after_reset
+    fault_row(
+        "a clock step at the source (+1 h, then 10 s back, then reset)",
+        f"the 10 s stepped back: {rejected} surface samples rejected `backwards`",
+        f"twin health: gaps {c['gaps']}, clock_steps_back {c['clock_steps_back']}, "
+        "the last gap in its message; a line per gap",
+        f"estimates resume at once after each restart ({len(after_reset)} after the reset)",
     )

@@ -32,7 +32,7 @@ from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
 from twin.errors import EXPECTED_ERRORS
-from twin.gaps import Gap
+from twin.gaps import ClockStepDecoder, Gap, gap_bound_s
 from twin.rig import parse_rig
 
 INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
@@ -78,8 +78,10 @@ def decoded(logs: list[Log], decoder: Decoder) -> Iterator[Message]:
         [(m.log_time_ns, i, m.topic, m.data) for m in log.in_time_order() if m.topic in INPUTS]
         for i, log in enumerate(logs)
     ]
+    # the node's own bound is the measured period's; the floor serves before one is known
+    steps = ClockStepDecoder(decoder, gap_bound_s(None))
     for _, _, topic, data in heapq.merge(*streams):
-        msg = decoder.decode(topic, data)
+        msg = steps.decode(topic, data)
         if isinstance(msg, Message):
             yield msg
 

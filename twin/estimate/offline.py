@@ -28,7 +28,7 @@ from twin.estimate.estimator import Estimator
 from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
-from twin.gaps import Gap
+from twin.gaps import ClockStepDecoder, Gap
 from twin.physics.model import Model
 from twin.rig import LumpedChain, parse_rig
 
@@ -112,6 +112,7 @@ def run_log(
     chain = chain or chain_of_log(log)
     est = Estimator(chain, model, config)
     decoder = codec.Decoder(clock_ns=None)
+    steps = ClockStepDecoder(decoder, est.filter.gap_s)
     estimates: list[BitEstimate] = []
     smoothed: list[SmoothedEstimate] = []
     gaps: list[Gap] = []
@@ -119,7 +120,7 @@ def run_log(
     for m in log.in_time_order():
         if m.topic not in topics:
             continue
-        msg = decoder.decode(m.topic, m.data)
+        msg = steps.decode(m.topic, m.data)
         if isinstance(msg, codec.Reject):
             continue
         step = est.push(msg)

@@ -34,8 +34,8 @@ first sample after it (``gaps`` in health, the last one in its message, one line
 gap). A step back of a stream's clock by less than the bound makes its samples
 ``backwards`` rejects until its time passes the last accepted one (at most a bound's worth
 of data); a step back by more is the source's clock reset: the stream starts over at that
-sample (``clock_steps_back``) and so does the filter, instead of rejecting samples for as
-long as the step was.
+sample (``clock_steps_back``, ``twin.gaps.ClockStepDecoder``) and so does the filter,
+instead of rejecting samples for as long as the step was.
 """
 
 from __future__ import annotations
@@ -79,6 +79,7 @@ from twin.estimate.messages import (
 )
 from twin.estimate.offline import with_sensor_settings
 from twin.estimate.smoother import SmoothedEstimate
+from twin.gaps import ClockStepDecoder
 from twin.physics.model import Model, load_model
 from twin.rig import LumpedChain
 from twin.services.smoother_process import SmootherProcess
@@ -131,8 +132,10 @@ class TwinService(Worker):
             t: deque(maxlen=queue_size) for t in (SURFACE.name, DOWNHOLE.name)
         }
         self._lock = threading.Lock()
-        self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
-        self._last_ns: dict[str, int] = {}  # the last accepted sample time per stream
+        gap_s = self.estimator.filter.gap_s
+        self._decoders = {
+            t: ClockStepDecoder(codec.Decoder(), gap_s) for t in (SURFACE.name, DOWNHOLE.name)
+        }
         self.counters: Counter[str] = Counter()
         self.reload_requested = threading.Event()
         self._latency_s: deque[float] = deque(maxlen=LATENCY_WINDOW)
@@ -191,32 +194,13 @@ class TwinService(Worker):
         """One input sample: count its sequence number, decode and validate, enqueue."""
         self._seq.see(topic, decode_seq(attachment))
         with self._lock:
-            decoder = self._decoders[topic]
-            msg = decoder.decode(topic, payload)
-            if isinstance(msg, codec.Reject) and msg.reason == codec.BACKWARDS:
-                msg = self._stepped_back(topic, payload, decoder) or msg
+            msg = self._decoders[topic].decode(topic, payload)
         if isinstance(msg, codec.Reject):
             return
-        self._last_ns[topic] = msg.t_ns
         now = time.monotonic()
         if topic == SURFACE.name:
             self._last_surface = now
         self._inbox.put((topic, msg, now))
-
-    def _stepped_back(
-        self, topic: str, payload: bytes, decoder: codec.Decoder
-    ) -> codec.Message | None:
-        """The sample when its stream's clock stepped back by more than the gap bound (the
-        stream then starts over at it), else None (a ``backwards`` reject)."""
-        msg = codec.parse(topic, payload)
-        last = self._last_ns.get(topic)
-        gap_s = self.estimator.filter.gap_s
-        if not isinstance(msg, codec.Message) or last is None or last - msg.t_ns <= gap_s * 1e9:
-            return None
-        decoder.restart(topic)
-        self.counters["clock_steps_back"] += 1
-        again = decoder.decode(topic, payload)
-        return again if isinstance(again, codec.Message) else None
 
     def pending(self) -> int:
         return len(self._inbox) + sum(len(q) for q in self._queues.values())
@@ -405,11 +389,13 @@ class TwinService(Worker):
         with self._lock:
             decoder_counts = {}
             for d in self._decoders.values():
-                decoder_counts.update(d.counts())
+                decoder_counts.update(d.decoder.counts())
+            steps_back = sum(d.steps_back for d in self._decoders.values())
         est = self.estimator
         counters = Counter(self.counters)
         counters.update(est.counters)
         counters.update(self._seq.counts())
+        counters["clock_steps_back"] = steps_back
         if self._inbox.dropped:
             counters["dropped_queue_full"] += self._inbox.dropped
         counters["smoother_dropped"] = self._smoother.dropped
