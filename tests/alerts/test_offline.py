@@ -270,3 +270,31 @@ def test_stick_slip_alert_advises_from_the_stability_map(make_log: MakeLog, tmp_
     assert "raise RPM to 54" in raised["message"]
     (rec,) = _kind(result.records, "stick_slip")
     assert rec["evidence"]["advice"]  # the latest advice travels with the record
+
+
+def test_a_gap_restarts_the_node_and_clears_a_raised_alert(make_log: MakeLog) -> None:
+    from twin.alerts.node import NodeState, step
+
+    log = read_log(make_log("aberdeen-onoff", 3))
+    dec = codec.Decoder(clock_ns=None)
+    msgs = [dec.decode(m.topic, m.data) for m in log.in_time_order()]
+    msgs = [m for m in msgs if isinstance(m, codec.Message) and m.topic != "truth"]
+    st, alerts = NodeState(), []
+    half = len(msgs) // 2
+    for m in msgs[:half]:
+        st, out = step(st, m)
+        alerts += out
+    raised = st.active is not None
+    gap_ns = round(1e4 * 1e9)
+    first_after: int | None = None
+    for m in msgs[half:]:
+        st, out = step(st, codec.Message(m.topic, m.t_ns + gap_ns, m.fields))
+        alerts += out
+        if st.gap_count and first_after is None:
+            first_after = st.last_speed_ns
+            # no window holds a sample from before the gap
+            assert st.ss.samples.since(-1e300).shape[0] == 1
+            assert st.fm.samples.since(-1e300)[:, 0].min() >= first_after * 1e-9
+    assert st.gap_count == 1 and st.gaps[0].duration_s > 1e4 - 10
+    cleared = [a for a in alerts if "without data (gap)" in a["message"]]
+    assert len(cleared) == int(raised)

@@ -290,3 +290,29 @@ def test_the_models_channels_are_the_tables() -> None:
     rig, model = load_rig(rig_path("puc-lab")), load_model(model_path("puc-lab-model"))
     proc = build_filter(rig, model, FilterConfig()).process
     assert set(proc.channels) == {s.channel for s in MEASURED_SIGNALS}
+
+
+def _shifted(msgs: list[codec.Message], offset_s: float) -> list[codec.Message]:
+    return [codec.Message(m.topic, m.t_ns + round(offset_s * 1e9), m.fields) for m in msgs]
+
+
+@pytest.mark.parametrize("offset_s", [1e6, -1e4], ids=["forward", "back"])
+def test_a_gap_or_a_step_back_of_the_clock_is_a_restart_not_a_walk(
+    field: Path, offset_s: float
+) -> None:
+    # 1e6 s of 10 ms grid steps would be 1e8 steps: only a restart finishes at once
+    msgs = _messages(field)
+    before, after = msgs[:1500], _shifted(msgs[1500:3000], offset_s)
+    est = _estimator(field)
+    assert 10.0 <= est.filter.gap_s < 60.0  # a few stick-slip periods of the field string
+    out = [s for m in before + after for s in [est.push(m)]] + [est.finish()]
+    gaps = [g for s in out for g in s.gaps]
+    assert len(gaps) == 1 and est.counters["gaps"] == 1 and est.gaps == tuple(gaps)
+    assert gaps[0].duration_s == pytest.approx(offset_s, abs=1.0)
+    assert gaps[0].to_ns == next(m.t_ns for m in after if m.topic == "surface")
+    stamps = {m.t_ns for m in after if m.topic == "surface"}
+    resumed = [e for s in out for e in s.estimates if e.t_ns in stamps]
+    assert resumed[0].reinitialized and len(resumed) > 0.9 * len(stamps)
+    assert all(np.isfinite([e.bit_rpm, e.bit_rpm_std]).all() for e in resumed)
+    assert any(e.t_ns in stamps for s in out for e in s.smoothed)
+    assert est.counters["stale_surface"] == 0
