@@ -74,6 +74,8 @@ class Diagnosis:
             d["ladder"] = [r.to_dict(base_cost) for r in self.rungs]
         if self.arx is not None:
             d["residual_model"] = self.arx
+        if self.meas.notes:
+            d["notes"] = list(self.meas.notes)
         return _finite(d)
 
 

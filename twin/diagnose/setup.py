@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from twin.diagnose import DiagnosisError
 from twin.diagnose.compare import step_for
+from twin.diagnose.contiguous import gap_bound_of, longest_part
 from twin.diagnose.data import Measured, load_measured
 from twin.diagnose.windows import Windows, parse_window
 from twin.physics.model import Model, load_model
@@ -31,6 +32,7 @@ def load_case(
         chain = meas.rig
     else:
         raise DiagnosisError(f"{log}: the log has no rig record; give one with --rig RIG.yaml")
+    meas = longest_part(meas, gap_bound_of(chain))
     t0, t1 = parse_window(window, max(0.0, meas.t_start_s), meas.t_end_s)
     if dt_s is not None and not 0 < dt_s <= 0.1:
         raise DiagnosisError(f"--dt {dt_s!r}: the simulation step must be in (0, 0.1] s")

@@ -45,7 +45,7 @@ from twin.estimate.output import (
 from twin.estimate.process import ProcessModel
 from twin.estimate.reorder import ReorderWindow
 from twin.frozen import evolve
-from twin.gaps import Gap, gap_bound_s, stick_slip_period_s
+from twin.gaps import Gap, string_gap_bound_s
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ class Filter:
         self.ib = process.bit_index
         self.travel_s = process.travel_time_s()
         # a first-mode period is four travel times (``ProcessModel.travel_time_s``)
-        self.gap_s = gap_bound_s(stick_slip_period_s(4.0 * self.travel_s))
+        self.gap_s = string_gap_bound_s(0.25 / self.travel_s)
 
     def initial_state(self) -> FilterState:
         return Waiting()
