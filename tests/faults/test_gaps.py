@@ -14,8 +14,8 @@ import pytest
 from replay.mcaplog import LogWriter, read_log
 from tests.services.conftest import Fleet
 from tests.services.conftest import fleet as services_fleet  # noqa: F401 (a fixture)
+from tests.services.test_reliability import field_log  # noqa: F401 (a fixture: 24 s, 50 Hz)
 from twin.data import model_path
-from twin.generator import GenerateSettings, generate
 
 GAP_AT_S = 10_000.0
 OFFLINE_TIMEOUT_S = 120.0  # stepping the grid through the gap took longer than this
@@ -51,21 +51,14 @@ def _twin(*args: str) -> subprocess.CompletedProcess[str]:
     return done
 
 
-@pytest.fixture(scope="module")
-def base_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("gaps") / "field.mcap"
-    generate(
-        GenerateSettings("field", duration_s=34.0, seed=3, surface_hz=50.0, downhole_hz=10.0), out
-    )
-    return out
-
-
 def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
-    base_log: Path, tmp_path: Path, fault_row: Callable[..., None]
+    field_log: Path,  # noqa: F811 (the imported fixture)
+    tmp_path: Path,
+    fault_row: Callable[..., None],
 ) -> None:
-    # the last 14 s of the log come GAP_AT_S later (as a far-off extra stretch of rows)
+    # the last 8 s of the log come GAP_AT_S later (as a far-off extra stretch of rows)
     gap_log = _rewritten(
-        base_log, tmp_path / "gap.mcap", lambda t: GAP_AT_S - 20.0 if t >= 20.0 else 0.0
+        field_log, tmp_path / "gap.mcap", lambda t: GAP_AT_S - 16.0 if t >= 16.0 else 0.0
     )
     est_out = tmp_path / "est.mcap"
     done = _twin(
@@ -80,7 +73,7 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     scores = json.loads(done.stdout)
     assert scores["gaps"] == 1
     span = scores["gap_spans"][0]
-    assert 19.0 < span["from_s"] < 20.0 and span["to_s"] == pytest.approx(GAP_AT_S, abs=0.1)
+    assert 15.0 < span["from_s"] < 16.0 and span["to_s"] == pytest.approx(GAP_AT_S, abs=0.1)
     gap_lines = [ln for ln in done.stderr.splitlines() if "gap: no data" in ln]
     assert len(gap_lines) == 1, done.stderr
     after = [
@@ -89,7 +82,7 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
         if json.loads(m.data)["t_ns"] - read_log(gap_log).in_time_order()[0].log_time_ns
         > GAP_AT_S * 1e9
     ]
-    assert len(after) > 500  # the estimates resume after the gap (50 Hz for 14 s)
+    assert len(after) > 300  # the estimates resume after the gap (50 Hz for 8 s)
 
     alerts = _twin("alerts", "--offline", str(gap_log), "--json")
     doc = json.loads(alerts.stdout)
@@ -104,8 +97,8 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     )
 
 
-# the source's clock: right until 8 s, +1 h from 8 s, 10 s back from 16 s, reset at 28 s
-FORWARD_S, BACK_S, RESET_S = 8.0, 16.0, 28.0
+# the source's clock: right until 5 s, +1 h from 5 s, 10 s back from 9 s, reset at 21 s
+FORWARD_S, BACK_S, RESET_S = 5.0, 9.0, 21.0
 CLOCK_STEP_S, STEP_BACK_S = 3600.0, 10.0
 
 
@@ -120,11 +113,11 @@ def _source_clock(t: float) -> float:
 def test_a_clock_step_at_the_source_restarts_the_live_twin_forward_and_back(
     services_fleet: Fleet,  # noqa: F811 (the imported fixture)
     zenoh_router: str,
-    base_log: Path,
+    field_log: Path,  # noqa: F811 (the imported fixture)
     tmp_path: Path,
     fault_row: Callable[..., None],
 ) -> None:
-    log = _rewritten(base_log, tmp_path / "clock.mcap", _source_clock)
+    log = _rewritten(field_log, tmp_path / "clock.mcap", _source_clock)
     rig = "clock"
     twin = services_fleet.twin(rig, zenoh_router)
     lst = services_fleet.listen(zenoh_router, services_fleet.keys(rig))
