@@ -61,15 +61,8 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
         field_log, tmp_path / "gap.mcap", lambda t: GAP_AT_S - 16.0 if t >= 16.0 else 0.0
     )
     est_out = tmp_path / "est.mcap"
-    done = _twin(
-        "estimate",
-        str(gap_log),
-        "--model",
-        str(model_path("field-model1")),
-        "--score",
-        "--out",
-        str(est_out),
-    )
+    model = str(model_path("field-model1"))
+    done = _twin("estimate", str(gap_log), "--model", model, "--score", "--out", str(est_out))
     scores = json.loads(done.stdout)
     assert scores["gaps"] == 1
     span = scores["gap_spans"][0]
