@@ -15,8 +15,8 @@ model's string) after the filter's time, or before it (the source's clock steppe
 a restart, never a walk through the pause: the filter starts over at that sample on its
 grid step, as on a re-initialization, and hands over the step before the gap so the
 smoother's chain ends there. A downhole sample that far ahead waits for the surface clock
-and is dropped (``ahead_downhole``). Each restart is one ``Gap`` in ``Outputs.gaps``. The
-cost is therefore bounded by the data, not by the time span.
+and is dropped (``ahead_downhole``), one that far behind is stale. Each restart is one
+``Gap`` in ``Outputs.gaps``. The cost is therefore bounded by the data, not the time span.
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ class Filter:
             return state, Outputs()
         before = Outputs()
         if isinstance(state, Running) and s.t_s < self._stale_before(state):
-            if not self._is_gap(state, s):
+            if s.stream != SURFACE or not self._is_gap(state, s):
                 window = state.window.seen(s)
                 return evolve(state, window=window), Outputs(events=(f"stale_{s.stream}",))
             # the clock stepped back: what is held goes first, the newer times are forgotten
