@@ -33,6 +33,7 @@ from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
 from twin.errors import EXPECTED_ERRORS
+from twin.gaps import ClockStepDecoder, Gap, gap_bound_s
 from twin.rig import parse_rig
 
 INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
@@ -45,14 +46,20 @@ class OfflineResult:
     counts: dict[str, dict[str, int]]  # decoder counts per topic
     t0_ns: int
     logs: tuple[CheckedLog, ...] = ()  # the log, then the estimates log when given
+    gaps: tuple[Gap, ...] = ()  # every restart of the node after a pause in the data
 
     def report(self) -> str:
         lines = [line for log in self.logs for line in log.report_lines()]
         return "\n".join([*lines, format_counts(self.counts)])
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON output: the records and what each file lost (``{}`` when clean)."""
-        out: dict[str, Any] = {"alerts": self.records}
+        """The JSON output: the records, the gaps the node restarted after (s from the log's
+        start) and what each file lost (``{}`` when clean)."""
+        out: dict[str, Any] = {
+            "alerts": self.records,
+            "gaps": len(self.gaps),
+            "gap_spans": [g.to_dict(self.t0_ns) for g in self.gaps],
+        }
         for key, log in zip(("damage", "estimates_damage"), self.logs, strict=False):
             out[key] = log.damage()
         return out
@@ -86,8 +93,10 @@ def decoded(logs: list[Log], decoder: Decoder) -> Iterator[Message]:
         [(m.log_time_ns, i, m.topic, m.data) for m in log.in_time_order() if m.topic in INPUTS]
         for i, log in enumerate(logs)
     ]
+    # the node's own bound is the measured period's; the floor serves before one is known
+    steps = ClockStepDecoder(decoder, gap_bound_s(None))
     for _, _, topic, data in heapq.merge(*streams):
-        msg = decoder.decode(topic, data)
+        msg = steps.decode(topic, data)
         if isinstance(msg, Message):
             yield msg
 
@@ -112,13 +121,17 @@ def run_offline(
     t0 = log_t0_ns(log)
     state = NodeState(config=config)
     alerts: list[dict[str, Any]] = []
+    gaps: list[Gap] = []
     streams = [
         [(e.record.log_time_ns, i, e.msg) for e in c.of_topic(*INPUTS)]
         for i, c in enumerate(checked)
     ]
     for _, _, msg in heapq.merge(*streams, key=lambda v: v[:2]):
+        before = state.gap_count
         state, out = step(state, msg)
         alerts.extend(out)
+        if state.gap_count > before:
+            gaps.append(state.gaps[-1])
     counts: dict[str, dict[str, int]] = {}
     for c in checked:
         for topic, n in c.counts.items():
@@ -126,7 +139,7 @@ def run_offline(
                 merged = counts.setdefault(topic, {})
                 for reason, k in n.items():
                     merged[reason] = merged.get(reason, 0) + k
-    return OfflineResult(alerts, records(alerts, t0), counts, t0, tuple(checked))
+    return OfflineResult(alerts, records(alerts, t0), counts, t0, tuple(checked), tuple(gaps))
 
 
 def records(alerts: list[dict[str, Any]], t0_ns: int) -> list[dict[str, Any]]:

@@ -45,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
         with_score=args.score,
         say=lambda line: print(line, file=sys.stderr),
     )
+    for gap in run_.gaps:
+        print(f"twin estimate: {args.log}: {gap.describe(run_.t0_ns)}", file=sys.stderr)
     if scores is not None:
         print(json.dumps(scores, indent=1))
     else:

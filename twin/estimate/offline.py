@@ -27,6 +27,7 @@ from twin.estimate.estimator import Estimator
 from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
+from twin.gaps import Gap
 from twin.physics.model import Model
 from twin.rig import LumpedChain, parse_rig
 
@@ -91,6 +92,12 @@ class Run:
     decoder_counts: Mapping[str, Mapping[str, int]]
     resolved: bool
     smoother_lag_s: float
+    gaps: tuple[Gap, ...] = ()  # every restart after a pause in the data
+    t0_ns: int = 0  # the filter's start, the origin of the gaps' times
+
+    def gap_report(self) -> dict[str, Any]:
+        """The gaps for a JSON output: count and spans (s from the filter's start)."""
+        return {"gaps": len(self.gaps), "gap_spans": [g.to_dict(self.t0_ns) for g in self.gaps]}
 
 
 def _checked(log: Log | CheckedLog) -> CheckedLog:
@@ -111,13 +118,16 @@ def run_log(
     est = Estimator(chain, model, config)
     estimates: list[BitEstimate] = []
     smoothed: list[SmoothedEstimate] = []
+    gaps: list[Gap] = []
     for e in checked.of_topic(SURFACE.name, DOWNHOLE.name):
         step = est.push(e.msg)
         estimates += step.estimates
         smoothed += step.smoothed
+        gaps += step.gaps
     step = est.finish()
     estimates += step.estimates
     smoothed += step.smoothed
+    gaps += step.gaps
     resolved = est.filter.resolves(est.state)
     if out is not None:
         _write(out, checked, est, estimates, smoothed, resolved)
@@ -128,6 +138,8 @@ def run_log(
         checked.counts,
         resolved,
         est.smoother_lag_s,
+        tuple(gaps),
+        est.state.t0_ns or 0,
     )
 
 
@@ -232,6 +244,7 @@ def score(run: Run, log: Log | CheckedLog, skip_s: float = 10.0) -> dict[str, An
         "smoother_lag_s": run.smoother_lag_s,
         "reinitializations": int(run.counters.get("reinit", 0)),
         "damage": checked.damage(),
+        **run.gap_report(),
     }
     for label, items in (("realtime", run.estimates), ("smoothed", run.smoothed)):
         rows = [e for e in items if e.t_ns >= start]

@@ -27,6 +27,15 @@ rather than wait for a slow subscriber. A message the decoder refuses is counted
 reason (``rejected_<reason>_<topic>``); an error while stepping is counted (``errors``)
 and the service goes on. On a stop it works off what is queued for at most
 ``replay.service.STOP_DRAIN_S``.
+
+Gaps and clock steps (``twin.gaps``, the filter's ``gap_s``). A pause in the input longer
+than the gap bound, or a forward step of the source's clock, restarts the filter at the
+first sample after it (``gaps`` in health, the last one in its message, one line said per
+gap). A step back of a stream's clock by less than the bound makes its samples
+``backwards`` rejects until its time passes the last accepted one (at most a bound's worth
+of data); a step back by more is the source's clock reset: the stream starts over at that
+sample (``clock_steps_back``, ``twin.gaps.ClockStepDecoder``) and so does the filter,
+instead of rejecting samples for as long as the step was.
 """
 
 from __future__ import annotations
@@ -70,6 +79,7 @@ from twin.estimate.messages import (
 )
 from twin.estimate.offline import with_sensor_settings
 from twin.estimate.smoother import SmoothedEstimate
+from twin.gaps import ClockStepDecoder
 from twin.physics.model import Model, load_model
 from twin.rig import LumpedChain
 from twin.services.smoother_process import SmootherProcess
@@ -122,7 +132,10 @@ class TwinService(Worker):
             t: deque(maxlen=queue_size) for t in (SURFACE.name, DOWNHOLE.name)
         }
         self._lock = threading.Lock()
-        self._decoders = {t: codec.Decoder() for t in (SURFACE.name, DOWNHOLE.name)}
+        gap_s = self.estimator.filter.gap_s
+        self._decoders = {
+            t: ClockStepDecoder(codec.Decoder(), gap_s) for t in (SURFACE.name, DOWNHOLE.name)
+        }
         self.counters: Counter[str] = Counter()
         self.reload_requested = threading.Event()
         self._latency_s: deque[float] = deque(maxlen=LATENCY_WINDOW)
@@ -281,6 +294,8 @@ class TwinService(Worker):
             if ev.startswith("reinit"):
                 self._note = ev
                 self.say(f"twin run: {ev}")
+        for gap in step.gaps:
+            self.say(f"twin run: {gap.describe()}")
 
     def _publish_smoothed(self, smoothed: Iterable[SmoothedEstimate]) -> None:
         name = self.estimator.model.name
@@ -374,11 +389,13 @@ class TwinService(Worker):
         with self._lock:
             decoder_counts = {}
             for d in self._decoders.values():
-                decoder_counts.update(d.counts())
+                decoder_counts.update(d.decoder.counts())
+            steps_back = sum(d.steps_back for d in self._decoders.values())
         est = self.estimator
         counters = Counter(self.counters)
         counters.update(est.counters)
         counters.update(self._seq.counts())
+        counters["clock_steps_back"] = steps_back
         if self._inbox.dropped:
             counters["dropped_queue_full"] += self._inbox.dropped
         counters["smoother_dropped"] = self._smoother.dropped
@@ -397,4 +414,9 @@ class TwinService(Worker):
             lag_s=self._lag_s,
             input_age_s=time.monotonic() - self._last_surface,
             extra=self._note,
+            info=self._gap_note(),
         )
+
+    def _gap_note(self) -> str:
+        gaps = self.estimator.gaps
+        return f"last {gaps[-1].describe()}" if gaps else ""
