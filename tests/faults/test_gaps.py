@@ -19,9 +19,12 @@ GAP_AT_S = 10_000.0
 OFFLINE_TIMEOUT_S = 120.0  # stepping the grid through the gap took longer than this
 
 
-def _rewritten(src: Path, out: Path, offset_s: Callable[[float], float]) -> Path:
+def _rewritten(
+    src: Path, out: Path, offset_s: Callable[[float], float], receipt_too: bool = False
+) -> Path:
     """``src`` with each message's payload ``t_ns`` (the source's clock) moved by
-    ``offset_s(t)``, t in s from the first message; the log times (receipt) stay."""
+    ``offset_s(t)``, t in s from the first message; the log times (the replay's pacing)
+    stay, unless ``receipt_too`` (a file as the project's writers make it, log time = t_ns)."""
     log = read_log(src)
     msgs = log.in_time_order()
     t0 = msgs[0].log_time_ns
@@ -33,7 +36,8 @@ def _rewritten(src: Path, out: Path, offset_s: Callable[[float], float]) -> Path
             fields = json.loads(m.data)
             if "t_ns" in fields:
                 fields["t_ns"] += round(off * 1e9)
-            w.write(m.topic, m.log_time_ns, json.dumps(fields).encode())
+            log_time = m.log_time_ns + (round(off * 1e9) if receipt_too else 0)
+            w.write(m.topic, log_time, json.dumps(fields).encode())
     return out
 
 
@@ -56,7 +60,10 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
 ) -> None:
     # the last 8 s of the log come GAP_AT_S later (as a far-off extra stretch of rows)
     gap_log = _rewritten(
-        outage_log, tmp_path / "gap.mcap", lambda t: GAP_AT_S - 16.0 if t >= 16.0 else 0.0
+        outage_log,
+        tmp_path / "gap.mcap",
+        lambda t: GAP_AT_S - 16.0 if t >= 16.0 else 0.0,
+        receipt_too=True,
     )
     est_out = tmp_path / "est.mcap"
     model = str(model_path("field-model1"))
