@@ -376,14 +376,18 @@ def measure_bench() -> None:
     keep("bench", twin("bench", "--json"), started)
 
 
-def measure_tests(slow: bool) -> int:
-    """Run the acceptance tests with the record on; return pytest's exit code."""
+def measure_tests(slow: bool, only: Sequence[str] = ()) -> int:
+    """Run the acceptance tests (those of ``only`` when given) with the record on; return
+    pytest's exit code."""
+    unknown = [t for t in only if t not in ACCEPTANCE]
+    if unknown:
+        raise SystemExit(f"--only {' '.join(unknown)}: not among the acceptance tests {ACCEPTANCE}")
     started = stamp()
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "DRILL_TWIN_RESULTS": tmp}
         marks = [] if slow else ["-m", "not slow"]
         done = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", *marks, *ACCEPTANCE], cwd=ROOT, env=env
+            [sys.executable, "-m", "pytest", "-q", *marks, *(only or ACCEPTANCE)], cwd=ROOT, env=env
         )
         # a test records only once its assertions passed: keep what the others measured
         for path in Path(tmp).glob("*.json"):
@@ -414,6 +418,9 @@ def main() -> None:
     ap.add_argument("--no-bench", action="store_true", help="leave the bench out")
     ap.add_argument("--no-tests", action="store_true", help="leave the acceptance tests out")
     ap.add_argument("--slow", action="store_true", help="the acceptance tests' extra seeds too")
+    ap.add_argument(
+        "--only", nargs="+", default=(), metavar="TEST", help="only these acceptance tests"
+    )
     args = ap.parse_args()
     tests_code = 0
     if not args.render:
@@ -422,7 +429,7 @@ def main() -> None:
         if not args.no_bench:
             measure_bench()
         if not args.no_tests:
-            tests_code = measure_tests(args.slow)
+            tests_code = measure_tests(args.slow, args.only)
     render()
     if tests_code:
         raise SystemExit(f"acceptance tests failed (pytest exit code {tests_code})")
