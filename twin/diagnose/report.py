@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,8 @@ PLOT_CHANNELS = (
     "wob_n",
 )
 MAX_PLOT_CHANNELS = 4
+# The candidate chart's axis stops at +-100 % of error reduction; bars beyond are marked.
+CHART_LIMIT_PCT = 100.0
 
 
 def _png(fig: Any) -> str:
@@ -137,23 +140,58 @@ def regime_plot(dg: Diagnosis) -> str:
     return _png(fig)
 
 
-def suggestion_plot(dg: Diagnosis) -> str:
-    tried = dg.report.suggestions + dg.report.rejected
+def chart_range(values: Sequence[float], limit: float = CHART_LIMIT_PCT) -> tuple[float, float]:
+    """The x range of the candidate chart: the bars and 0, cut at +-``limit`` % (a reduction
+    cannot pass 100 %; a candidate that multiplies the error by 100 needs no true scale to
+    be seen as a failure, and it would hide the others), with a margin."""
+    lo = max(min([0.0, *values]), -limit)
+    hi = min(max([0.0, *values]), limit)
+    pad = 0.05 * max(hi - lo, 1.0)
+    return lo - pad, hi + pad
+
+
+def candidate_chart(tried: Sequence[Any]) -> Any:
+    """Bars of the validation error reduction per candidate (green: above the noise); a bar
+    beyond the chart's range is cut at its edge, hatched, and labelled with its value."""
+    values = [s.total_reduction_pct for s in tried]
+    lo, hi = chart_range(values)
     fig, ax = plt.subplots(figsize=(8, 0.4 * max(len(tried), 3) + 1), constrained_layout=True)
     y = np.arange(len(tried))
-    ax.barh(
+    bars = ax.barh(
         y,
-        [s.total_reduction_pct for s in tried],
+        np.clip(values, lo, hi),
         color=["tab:green" if s.significant else "0.7" for s in tried],
     )
+    for bar, value in zip(bars, values, strict=True):
+        if lo <= value <= hi:
+            continue
+        bar.set_hatch("//")
+        if value < lo:
+            x, ha, label = lo, "left", f"\u25c0 {value:,.0f} %"
+        else:
+            x, ha, label = hi, "right", f"{value:,.0f} % \u25b6"
+        ax.text(
+            x,
+            bar.get_y() + bar.get_height() / 2,
+            label,
+            ha=ha,
+            va="center",
+            fontsize=8,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1},
+        )
+    ax.set_xlim(lo, hi)
     ax.set_yticks(y, [s.effect for s in tried])
     ax.invert_yaxis()
     ax.axvline(0.0, color="k", lw=0.5)
     ax.set(
         xlabel="validation error reduction (%, all channels)",
-        title="candidate effects (green: above the noise)",
+        title="candidate effects (green: above the noise; hatched: beyond the axis)",
     )
-    return _png(fig)
+    return fig
+
+
+def suggestion_plot(dg: Diagnosis) -> str:
+    return _png(candidate_chart(dg.report.suggestions + dg.report.rejected))
 
 
 def ladder_plot(dg: Diagnosis) -> str:
