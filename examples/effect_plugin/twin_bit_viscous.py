@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import BitContext, EffectBase, State, non_negative
+from twin.physics.base import BitContext, EffectBase, Ranges, State, at_least
 
 
 @dataclass(frozen=True, slots=True)
@@ -21,10 +21,11 @@ class BitViscous(EffectBase):
 
     c_b_nms_rad: float = 50.0
 
-    INVALID = ({"c_b_nms_rad": -1.0},)
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return non_negative(self, "c_b_nms_rad")
+    # the physical range of every parameter (and the diagnosis's search range, optional)
+    RANGES: ClassVar[Ranges] = {
+        "c_b_nms_rad": at_least(0.0, 1e5, source="seed 001 Sect. 3.1", fit=(1.0, 1e4), log=True)
+    }
+    INVALID = ({"c_b_nms_rad": -1.0}, {"c_b_nms_rad": 1e6})
 
     def kinetic_torque_nm(
         self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State

@@ -280,6 +280,48 @@ def test_unknown_and_non_finite_parameters_are_refused(kind: str, name: str) -> 
                 cls.from_params({field: bad})
 
 
+@pytest.mark.parametrize(("kind", "name"), ALL)
+def test_every_parameter_has_a_physical_range_with_its_default_inside(
+    kind: str, name: str
+) -> None:
+    cls = REGISTRY[kind].get(name)
+    if cls.__module__.startswith("twin."):  # a plug-in may leave a parameter without one
+        assert set(numeric_fields(cls)) <= set(cls.RANGES), name
+    defaults = cls()
+    for key, rng in cls.RANGES.items():
+        assert key in cls.param_names(), (name, key)
+        assert rng.contains(getattr(defaults, key)), (name, key)
+        assert rng.source, (name, key)
+        # a value beyond a finite end is refused, naming the range
+        for end, away in ((rng.hi, 1.0), (rng.lo, -1.0)):
+            if math.isfinite(end):
+                with pytest.raises(ParameterError, match=rf"{name}\.{key} = .* is outside"):
+                    cls.from_params({key: end + away * (abs(end) + 1.0)})
+
+
+def test_out_of_range_message_names_the_law_the_parameter_the_value_and_the_range() -> None:
+    with pytest.raises(ParameterError) as err:
+        LAWS.get("coulomb").from_params({"mu_static": 1e300})
+    assert "coulomb.mu_static = 1e+300 is outside (0 .. 2]" in str(err.value)
+    with pytest.raises(ParameterError) as err:
+        EFFECTS.get("sensor_delay").from_params({"delay_s": 1e6})
+    assert "sensor_delay.delay_s = 1e+06 is outside [0 .. 60]" in str(err.value)
+
+
+def test_search_ranges_lie_inside_the_physical_ranges() -> None:
+    from twin.diagnose.bounds import default_param, param_for
+
+    for kind, name in ALL:
+        cls = REGISTRY[kind].get(name)
+        for key, rng in cls.RANGES.items():
+            p = param_for(f"{name}.{key}", getattr(cls(), key), (0.0, 100.0), cls)
+            if not rng.fit_window:
+                assert rng.contains(p.lo) and rng.contains(p.hi), (name, key, p)
+    # without a search range of its own, the default decade is cut to the physical range
+    p = default_param("law.mu_static", 0.55, LAWS.get("coulomb").RANGES["mu_static"])
+    assert (p.lo, p.hi) == (pytest.approx(0.55e-4), 2.0)
+
+
 def test_unknown_law_name_suggests_the_close_one() -> None:
     with pytest.raises(UnknownNameError) as err:
         LAWS.get("colomb")

@@ -1,14 +1,22 @@
-"""The parameters the diagnosis fits and their physical bounds (SI units)."""
+"""The parameters the diagnosis fits and their search bounds (SI units).
+
+The search ranges are read from the laws' and effects' own ``RANGES`` (``Range.fit``), so a
+search stays inside the physical range the parameter is checked against (one table).
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+from twin.physics.base import EFFECTS, Range
+from twin.physics.model import Model
 
 
 @dataclass(frozen=True)
 class Param:
-    """One fitted parameter: name, physical bounds and whether to search on a log scale."""
+    """One fitted parameter: name, search bounds and whether to search on a log scale."""
 
     name: str
     lo: float
@@ -25,37 +33,43 @@ class Param:
         return self.to_internal(self.lo), self.to_internal(self.hi)
 
 
-def default_param(name: str, value: float) -> Param:
-    """Bounds of a parameter without a better prior: from 1e-4 to 10 times a positive value
-    (log scale; a default is a physical order of magnitude, not a close guess), [0, 1]
-    otherwise."""
+def default_param(name: str, value: float, physical: Range | None = None) -> Param:
+    """Bounds of a parameter without a search range of its own: from 1e-4 to 10 times a
+    positive value (log scale; a default is a physical order of magnitude, not a close
+    guess), [0, 1] otherwise; either way inside its physical range, when it has one."""
     if value > 0:
-        return Param(name, value * 1e-4, value * 10.0, log=True)
-    return Param(name, 0.0, 1.0)
+        lo, hi, log = value * 1e-4, value * 10.0, True
+    else:
+        lo, hi, log = 0.0, 1.0, False
+    if physical is not None:
+        # the open ends of a range are kept out by a hair
+        lo = max(lo, math.nextafter(physical.lo, math.inf) if physical.lo_open else physical.lo)
+        hi = min(hi, math.nextafter(physical.hi, -math.inf) if physical.hi_open else physical.hi)
+        log = log and lo > 0
+    return Param(name, lo, hi, log)
 
 
-# The few parameters fitted per built-in effect and their physical bounds (SI). Others keep
-# their defaults: geometry the user knows (depth interval, contact radius), filter constants.
-FIT_SPECS: dict[str, tuple[Param, ...]] = {
-    "stribeck": (Param("delta_mu", 0.002, 0.95, log=True), Param("omega_s", 0.05, 20.0, log=True)),
-    "hysteresis": (Param("beta1", 0.002, 0.95, log=True), Param("beta2", 0.01, 100.0, log=True)),
-    "bit_lobes": (Param("a", 0.002, 0.9, log=True), Param("phase_rad", -math.pi, math.pi)),
-    "borehole_friction": (Param("mu", 0.002, 1.0, log=True),),
-    "formation_change": (Param("t", 0.0, 1.0), Param("mu_scale", 0.2, 5.0, log=True)),
-    "sensor_delay": (Param("delay_s", 0.0, 5.0),),
-    "mud_damping": (Param("c_per_m", 3.2e-5, 3.2e-1, log=True),),
-    "topdrive_control": (Param("kp", 1.0, 1e5, log=True), Param("ki", 0.1, 1e4, log=True)),
-    "axial_coupling": (Param("cutting_n_m", 1e6, 1e10, log=True),),
-}
+def fitted_names(effect: str) -> list[str]:
+    """The parameters fitted for an effect: those its ``RANGES`` give a search range (the
+    others keep their defaults: geometry the user knows, filter constants); empty when
+    none has one."""
+    return [k for k, r in EFFECTS.get(effect).RANGES.items() if r.fit or r.fit_window]
 
 
-def param_for(name: str, value: float, t_range_s: tuple[float, float]) -> Param:
-    """The search range of a named parameter (``effect.param``, ``law.param``, ``rig...``):
-    the table above for effects, a decade around the current value otherwise."""
-    owner, _, key = name.partition(".")
-    for p in FIT_SPECS.get(owner, ()):
-        if p.name == key:
-            if owner == "formation_change" and key == "t":
-                return Param(name, t_range_s[0], t_range_s[1])
-            return Param(name, p.lo, p.hi, p.log)
-    return default_param(name, value)
+def owner_of(name: str, model: Model) -> Any:
+    """The law or effect of ``model`` a parameter ``law.x`` / ``effect.x`` belongs to."""
+    owner = name.partition(".")[0]
+    return model.law if owner == "law" else model.effect(owner)
+
+
+def param_for(name: str, value: float, t_range_s: tuple[float, float], owner: Any = None) -> Param:
+    """The search range of a named parameter (``effect.param``, ``law.param``, ``rig...``) of
+    ``owner`` (the law or effect class, when there is one): its ``Range.fit``, the analysed
+    window for a change time, else ``default_param`` inside its physical range."""
+    key = name.partition(".")[2]
+    physical = getattr(owner, "RANGES", {}).get(key)
+    if physical is not None and physical.fit_window:
+        return Param(name, t_range_s[0], t_range_s[1])
+    if physical is not None and physical.fit is not None:
+        return Param(name, *physical.fit, physical.log)
+    return default_param(name, value, physical)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.diagnose import DiagnosisError
-from twin.diagnose.bounds import param_for
+from twin.diagnose.bounds import owner_of, param_for
 from twin.diagnose.compare import Prediction, predict
 from twin.diagnose.data import Measured
 from twin.diagnose.fitting import FitResult, fit, value_of
@@ -101,7 +101,7 @@ def run_calibration(
         vw = (t_first, fw[0])
     if not vw[1] - vw[0] > 1.0:
         raise DiagnosisError("no validation window: give --validation S:E outside the fit")
-    params = [param_for(n, value_of(n, chain, base), fw) for n in names]
+    params = [param_for(n, value_of(n, chain, base), fw, owner_of(n, base)) for n in names]
     n_blocks = 4
     edges = np.linspace(fw[0], fw[1], n_blocks + 1)
     result = fit(

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from twin.diagnose import DiagnosisError
-from twin.diagnose.bounds import FIT_SPECS, Param, param_for
+from twin.diagnose.bounds import Param, fitted_names, param_for
 from twin.diagnose.compare import Prediction, predict
 from twin.diagnose.data import Measured, Series, noise_std, smooth
 from twin.diagnose.evidence import Evidence, Residuals, signature
@@ -184,12 +184,15 @@ def candidates(model: Model, include: Sequence[str] | None = None) -> list[str]:
 
 
 def fit_params(effect: str, default: Any, windows: Windows) -> tuple[Param, ...]:
-    """The fitted parameters of a candidate: the table's, or every float of a plug-in."""
+    """The fitted parameters of a candidate: those its ``RANGES`` give a search range, else
+    every float (of a plug-in without one), inside its physical range."""
     t_range = (windows.t_start_s, windows.t_end_s)
-    if effect in FIT_SPECS:
-        return tuple(param_for(f"{effect}.{p.name}", 0.0, t_range) for p in FIT_SPECS[effect])
+    cls = EFFECTS.get(effect)
+    names = fitted_names(effect)
+    if names:
+        return tuple(param_for(f"{effect}.{k}", 0.0, t_range, cls) for k in names)
     return tuple(
-        param_for(f"{effect}.{k}", v, t_range)
+        param_for(f"{effect}.{k}", v, t_range, cls)
         for k, v in default.params().items()
         if isinstance(v, float)
     )

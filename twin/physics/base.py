@@ -7,7 +7,10 @@ the rock can hold with the bit at rest (breakaway); the simulator holds stick ex
 the string's torque stays below it.
 
 Laws and effects are small frozen dataclasses; their parameters have physical defaults so
-``Law()`` is a valid instance, and ``__post_init__`` rejects values outside the physical range.
+``Law()`` is a valid instance. Each class states every parameter's physical range once, in
+its ``RANGES`` table (with the diagnosis's search range where it fits it), and
+``__post_init__`` rejects a value outside it naming the range; ``check()`` adds the rules
+between parameters.
 Memory (a Dahl friction state, an axial position) never lives in the object: it is an explicit
 tuple ``z`` of floats threaded through ``advance``.
 """
@@ -17,6 +20,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -105,13 +110,69 @@ def sign(x: float) -> float:
     return math.copysign(1.0, x) if x != 0.0 else 0.0
 
 
+@dataclass(frozen=True)
+class Range:
+    """The physical range of one parameter, its source, and where the diagnosis searches it.
+
+    ``lo``/``hi`` may be infinite; an open end excludes the bound itself. ``fit`` is the
+    diagnosis's search range (inside the physical one), ``log`` whether it searches on a log
+    scale, ``fit_window`` that the search spans the analysed window's time (a change time).
+    """
+
+    lo: float
+    hi: float
+    source: str = "physical limit"
+    lo_open: bool = False
+    hi_open: bool = False
+    fit: tuple[float, float] | None = None
+    log: bool = False
+    fit_window: bool = False
+
+    def __post_init__(self) -> None:
+        if self.fit is not None and not all(self.contains(v) for v in self.fit):
+            raise ParameterError(f"search range {self.fit} is outside {self.text()}")
+
+    def contains(self, value: float) -> bool:
+        above = value > self.lo if self.lo_open else value >= self.lo
+        below = value < self.hi if self.hi_open else value <= self.hi
+        return above and below
+
+    def text(self) -> str:
+        left = "(" if self.lo_open else "["
+        right = ")" if self.hi_open else "]"
+        return f"{left}{self.lo:g} .. {self.hi:g}{right}"
+
+
+def above(lo: float, hi: float = math.inf, **kw: Any) -> Range:
+    """``lo < value <= hi``: a scale, rate or stiffness that must be positive."""
+    return Range(lo, hi, lo_open=True, hi_open=math.isinf(hi), **kw)
+
+
+def at_least(lo: float, hi: float = math.inf, **kw: Any) -> Range:
+    """``lo <= value <= hi``."""
+    return Range(lo, hi, hi_open=math.isinf(hi), **kw)
+
+
+# A friction coefficient of rock on steel or PDC cutters: 0.1 .. 1 in seed 002's tables and
+# seed 004 Table C2; 2 leaves room for a fitted apparent coefficient.
+MU = "friction coefficient, 0 .. 2 (seed 002 Tables 3.14-3.15, seed 004 Table C2)"
+# The Karnopp stick band D_v: a speed below it counts as rest (seed 001); a band above
+# 1 rad/s (10 rpm) would call a slipping bit stuck.
+BAND = Range(0.0, 1.0, "Karnopp band D_v, rad/s (seed 001)", lo_open=True)
+
+
+Ranges = Mapping[str, Range]
+
+
 class ParamsMixin:
     """Parameter plumbing shared by laws and effects.
 
-    Subclasses set ``INVALID``: parameter sets that must be refused (used by the contract
-    tests), and implement ``check()`` returning a list of (name, value, reason).
+    Subclasses set ``RANGES`` (parameter name -> ``Range``), ``INVALID``: parameter sets that
+    must be refused (used by the contract tests), and may implement ``check()`` returning a
+    list of (name, value, reason) for rules between parameters.
     """
 
+    RANGES: ClassVar[Ranges] = {}
     INVALID: ClassVar[tuple[dict[str, float], ...]] = ()
 
     def __post_init__(self) -> None:
@@ -120,6 +181,12 @@ class ParamsMixin:
             if isinstance(value, float | int) and not math.isfinite(value):
                 raise ParameterError(
                     f"{self.name}: parameter {field.name} = {value!r} is not finite"  # type: ignore[attr-defined]
+                )
+        for pname, rng in self.RANGES.items():
+            value = getattr(self, pname)
+            if not rng.contains(value):
+                raise ParameterError(
+                    f"{self.name}.{pname} = {value:g} is outside {rng.text()} ({rng.source})"  # type: ignore[attr-defined]
                 )
         for pname, value, reason in self.check():
             raise ParameterError(f"{self.name}: parameter {pname} = {value!r} {reason}")  # type: ignore[attr-defined]
@@ -146,15 +213,6 @@ class ParamsMixin:
                 f"it takes {', '.join(names) or 'none'}"
             )
         return cls(**params)
-
-
-def positive(obj: Any, *names: str) -> list[tuple[str, object, str]]:
-    """Reasons for every named parameter that is not > 0."""
-    return [(n, getattr(obj, n), "must be > 0") for n in names if not getattr(obj, n) > 0]
-
-
-def non_negative(obj: Any, *names: str) -> list[tuple[str, object, str]]:
-    return [(n, getattr(obj, n), "must be >= 0") for n in names if not getattr(obj, n) >= 0]
 
 
 class LawBase(ParamsMixin):

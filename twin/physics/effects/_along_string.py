@@ -6,6 +6,11 @@ from typing import Any
 
 import numpy as np
 
+from twin.physics.base import Range
+
+# The deepest well drilled (Kola SG-3) reached 12.3 km.
+DEPTH = Range(0.0, 2e4, "depth along the string, m (deepest well 12.3 km)")
+
 
 def interval_lengths_m(node_depth_m: np.ndarray, top_m: float, bottom_m: float) -> np.ndarray:
     """Length of every node's tributary segment inside the interval [top_m, bottom_m].
@@ -23,12 +28,8 @@ def interval_lengths_m(node_depth_m: np.ndarray, top_m: float, bottom_m: float) 
 
 
 def interval_problems(obj: Any) -> list[tuple[str, object, str]]:
-    """Reasons to refuse ``obj.depth_top_m`` / ``obj.depth_bottom_m``."""
-    bad: list[tuple[str, object, str]] = []
-    if not obj.depth_top_m >= 0.0:
-        bad.append(("depth_top_m", obj.depth_top_m, "must be >= 0"))
+    """Reasons to refuse ``obj.depth_bottom_m`` against ``obj.depth_top_m`` (each one is
+    within ``DEPTH``, the effect's ``RANGES``)."""
     if not obj.depth_bottom_m > obj.depth_top_m:
-        bad.append(
-            ("depth_bottom_m", obj.depth_bottom_m, f"must be > depth_top_m {obj.depth_top_m}")
-        )
-    return bad
+        return [("depth_bottom_m", obj.depth_bottom_m, f"must be > depth_top_m {obj.depth_top_m}")]
+    return []

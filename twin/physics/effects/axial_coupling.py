@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, State, non_negative, positive
+from twin.physics.base import EFFECTS, BitContext, EffectBase, Ranges, State, above, at_least
 
 # semi-implicit Euler on a damped oscillator is stable for h * |lambda| < 2; 0.5 keeps
 # the frequency error near 1 %
@@ -62,17 +62,20 @@ class AxialCoupling(EffectBase):
     damping_ns_m: float = 2.3e5
     cutting_n_m: float = 1.0e8
 
+    RANGES: ClassVar[Ranges] = {
+        # from the collars (seed 000 Table 1: 4e4 kg) to a whole 10 km string
+        "mass_kg": above(0.0, 1e6, source="axial mass, kg (seed 000: 4e4)"),
+        "stiffness_n_m": above(0.0, 1e12, source="rock contact, N/m (seed 004 Table C2)"),
+        "damping_ns_m": at_least(0.0, 1e9, source="rock contact, N·s/m (seed 004 Table C2)"),
+        "cutting_n_m": above(0.0, 1e12, source="N/m (seed 002 Eq. 38)", fit=(1e6, 1e10), log=True),
+    }
+
     INVALID = (
         {"mass_kg": 0.0},
         {"stiffness_n_m": -1.0},
         {"damping_ns_m": -1.0},
         {"cutting_n_m": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "mass_kg", "stiffness_n_m", "cutting_n_m") + non_negative(
-            self, "damping_ns_m"
-        )
 
     def initial_state(self) -> State:
         return (1.0, 0.0)

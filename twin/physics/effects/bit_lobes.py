@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, State
+from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State
 
 
 @EFFECTS.register("bit_lobes")
@@ -25,15 +26,18 @@ class BitLobes(EffectBase):
     a: float = 0.1
     phase_rad: float = 0.0
 
+    RANGES: ClassVar[Ranges] = {
+        "n": Range(1.0, 100.0, "lobes (seed 002: three for a tricone bit)"),
+        "a": Range(0.0, 1.0, "WOB stays positive", hi_open=True, fit=(0.002, 0.9), log=True),
+        "phase_rad": Range(-math.pi, math.pi, "an angle", fit=(-math.pi, math.pi)),
+    }
+
     INVALID = ({"n": 0}, {"n": 2.5}, {"a": -0.1}, {"a": 1.0})
 
     def check(self) -> list[tuple[str, object, str]]:
-        bad: list[tuple[str, object, str]] = []
-        if not (float(self.n).is_integer() and self.n >= 1):
-            bad.append(("n", self.n, "must be a whole number of lobes >= 1"))
-        if not 0.0 <= self.a < 1.0:
-            bad.append(("a", self.a, "must be in [0, 1) so that WOB stays positive"))
-        return bad
+        if not float(self.n).is_integer():
+            return [("n", self.n, "must be a whole number of lobes")]
+        return []
 
     def wob_n(self, ctx: BitContext, z: State) -> float:
         return ctx.wob_n * (1.0 + self.a * math.sin(self.n * ctx.phi_rad + self.phase_rad))

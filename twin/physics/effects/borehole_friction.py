@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from twin.errors import SimulationError
-from twin.physics.base import EFFECTS, EffectBase, State, positive
-from twin.physics.effects._along_string import interval_lengths_m, interval_problems
+from twin.physics.base import EFFECTS, EffectBase, Range, Ranges, State, above, at_least
+from twin.physics.effects._along_string import DEPTH, interval_lengths_m, interval_problems
 
 
 @EFFECTS.register("borehole_friction")
@@ -42,6 +42,16 @@ class BoreholeFriction(EffectBase):
     r_contact_m: float = 0.07
     w_reg: float = 0.5
 
+    RANGES: ClassVar[Ranges] = {
+        "mu": Range(0.0, 1.0, "steel on rock or casing", fit=(0.002, 1.0), log=True),
+        # a 1e5 N/m side force is ten tonnes on every metre, beyond any dogleg
+        "side_force_n_per_m": at_least(0.0, 1e5, source="N/m (from the well path)"),
+        "depth_top_m": DEPTH,
+        "depth_bottom_m": DEPTH,
+        "r_contact_m": above(0.0, 0.5, source="pipe radius, m (diameters below 1 m)"),
+        "w_reg": above(0.0, 100.0, source="regularisation speed, rad/s (seed 003 Eq. 4-2)"),
+    }
+
     INVALID = (
         {"mu": -0.1},
         {"mu": 1.5},
@@ -53,12 +63,7 @@ class BoreholeFriction(EffectBase):
     )
 
     def check(self) -> list[tuple[str, object, str]]:
-        bad = positive(self, "r_contact_m", "w_reg") + interval_problems(self)
-        if not 0.0 <= self.mu <= 1.0:
-            bad.append(("mu", self.mu, "must be in [0, 1]"))
-        if not self.side_force_n_per_m >= 0.0:
-            bad.append(("side_force_n_per_m", self.side_force_n_per_m, "must be >= 0"))
-        return bad
+        return interval_problems(self)
 
     def normal_forces_n(self, chain: Any) -> np.ndarray:
         """Wall normal force carried by every node of ``chain`` (N)."""

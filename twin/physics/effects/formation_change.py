@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, State, non_negative, positive
+from twin.physics.base import EFFECTS, BitContext, EffectBase, Ranges, State, above, at_least
+from twin.physics.effects._along_string import DEPTH
 
 
 @EFFECTS.register("formation_change")
@@ -26,10 +28,15 @@ class FormationChange(EffectBase):
     depth_m: float = 0.0
     transition_s: float = 0.5
 
-    INVALID = ({"mu_scale": 0.0}, {"t": -1.0}, {"depth_m": -5.0}, {"transition_s": -0.1})
+    RANGES: ClassVar[Ranges] = {
+        "t": at_least(0.0, source="change time, s", fit_window=True),
+        # seed 004 Table C2's rocks differ in strength by a factor of a few
+        "mu_scale": above(0.0, 100.0, source="seed 004 Table C2", fit=(0.2, 5.0), log=True),
+        "depth_m": DEPTH,
+        "transition_s": at_least(0.0, source="s"),
+    }
 
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "mu_scale") + non_negative(self, "t", "depth_m", "transition_s")
+    INVALID = ({"mu_scale": 0.0}, {"t": -1.0}, {"depth_m": -5.0}, {"transition_s": -0.1})
 
     def scale(self, ctx: BitContext) -> float:
         """Factor on the bit-rock torque in context ``ctx``."""

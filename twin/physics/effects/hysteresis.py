@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, State, positive, sign
+from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State, above, sign
 
 
 @EFFECTS.register("hysteresis")
@@ -39,13 +39,21 @@ class Hysteresis(EffectBase):
     beta2: float = 1.0
     tau_s: float = 0.02
 
-    INVALID = ({"beta1": -0.1}, {"beta1": 1.0}, {"beta2": 0.0}, {"beta2": -2.0}, {"tau_s": 0.0})
+    RANGES: ClassVar[Ranges] = {
+        "beta1": Range(
+            0.0,
+            1.0,
+            "torque keeps resisting (seed 002 Eq. 45)",
+            hi_open=True,
+            fit=(0.002, 0.95),
+            log=True,
+        ),
+        "beta2": above(0.0, 1e4, source="s^2/rad (seed 002 Eq. 45)", fit=(0.01, 100.0), log=True),
+        # a filter slower than 10 s would smooth away every stick-slip cycle
+        "tau_s": above(0.0, 10.0, source="acceleration filter, s"),
+    }
 
-    def check(self) -> list[tuple[str, object, str]]:
-        bad = positive(self, "beta2", "tau_s")
-        if not 0.0 <= self.beta1 < 1.0:
-            bad.append(("beta1", self.beta1, "must be in [0, 1)"))
-        return bad
+    INVALID = ({"beta1": -0.1}, {"beta1": 1.0}, {"beta2": 0.0}, {"beta2": -2.0}, {"tau_s": 0.0})
 
     def initial_state(self) -> State:
         return (0.0,)

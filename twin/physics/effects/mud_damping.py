@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from twin.physics.base import EFFECTS, EffectBase, positive
-from twin.physics.effects._along_string import interval_lengths_m, interval_problems
+from twin.physics.base import EFFECTS, EffectBase, Ranges, above
+from twin.physics.effects._along_string import DEPTH, interval_lengths_m, interval_problems
 
 
 @EFFECTS.register("mud_damping")
@@ -31,6 +31,16 @@ class MudDamping(EffectBase):
     depth_top_m: float = 0.0
     depth_bottom_m: float = 10_000.0
 
+    RANGES: ClassVar[Ranges] = {
+        # Couette flow of a 1 Pa·s mud (thirty times seed 004's 30 mPa·s) in a tight annulus
+        # stays well below 10 N·m·s/rad per metre
+        "c_per_m": above(
+            0.0, 10.0, source="N·m·s/rad per m (seed 004 Table C1)", fit=(3.2e-5, 3.2e-1), log=True
+        ),
+        "depth_top_m": DEPTH,
+        "depth_bottom_m": DEPTH,
+    }
+
     INVALID = (
         {"c_per_m": 0.0},
         {"c_per_m": -1e-3},
@@ -39,7 +49,7 @@ class MudDamping(EffectBase):
     )
 
     def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "c_per_m") + interval_problems(self)
+        return interval_problems(self)
 
     def ground_damping_nms_rad(self, chain: Any) -> np.ndarray:
         lengths = interval_lengths_m(chain.node_depth_m, self.depth_top_m, self.depth_bottom_m)

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from twin.errors import SimulationError
-from twin.physics.base import EFFECTS, EffectBase, non_negative
+from twin.physics.base import EFFECTS, EffectBase, Range, Ranges
 
 
 @EFFECTS.register("sensor_delay")
@@ -26,10 +27,15 @@ class SensorDelay(EffectBase):
     delay_s: float = 0.0
     window_s: float = 0.02
 
-    INVALID = ({"delay_s": -0.1}, {"window_s": -0.01})
+    RANGES: ClassVar[Ranges] = {
+        # a clock offset beyond a minute means the logs are not aligned at all; the
+        # diagnosis searches the first 5 s
+        "delay_s": Range(0.0, 60.0, "clock offset, s (seed 000 Sect. 2)", fit=(0.0, 5.0)),
+        # seed 000: 20 ms; a window beyond 10 s averages stick-slip away
+        "window_s": Range(0.0, 10.0, "averaging window, s (seed 000 Sect. 2: 0.02)"),
+    }
 
-    def check(self) -> list[tuple[str, object, str]]:
-        return non_negative(self, "delay_s", "window_s")
+    INVALID = ({"delay_s": -0.1}, {"window_s": -0.01})
 
     def sensor_transform(
         self, t_s: np.ndarray, channels: dict[str, np.ndarray]

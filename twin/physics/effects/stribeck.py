@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import (
-    EFFECTS,
-    BitContext,
-    EffectBase,
-    State,
-    non_negative,
-    positive,
-    sign,
-)
+from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State, above, sign
 
 
 @EFFECTS.register("stribeck")
@@ -35,13 +28,21 @@ class Stribeck(EffectBase):
     delta_mu: float = 0.2
     omega_s: float = 1.0
 
-    INVALID = ({"delta_mu": -0.1}, {"delta_mu": 1.5}, {"omega_s": 0.0}, {"omega_s": -1.0})
+    RANGES: ClassVar[Ranges] = {
+        "delta_mu": Range(
+            0.0,
+            1.0,
+            "excess friction coefficient mu_s - mu_k (seed 003)",
+            hi_open=True,
+            fit=(0.002, 0.95),
+            log=True,
+        ),
+        "omega_s": above(
+            0.0, 1e3, source="Stribeck speed, rad/s (seed 003 Eq. 4-4)", fit=(0.05, 20.0), log=True
+        ),
+    }
 
-    def check(self) -> list[tuple[str, object, str]]:
-        bad = non_negative(self, "delta_mu") + positive(self, "omega_s")
-        if self.delta_mu >= 1.0:
-            bad.append(("delta_mu", self.delta_mu, "must be < 1 (a friction coefficient)"))
-        return bad
+    INVALID = ({"delta_mu": -0.1}, {"delta_mu": 1.5}, {"omega_s": 0.0}, {"omega_s": -1.0})
 
     def _peak_nm(self, ctx: BitContext) -> float:
         return self.delta_mu * ctx.wob_n * ctx.radius_m

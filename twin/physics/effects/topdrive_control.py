@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import EFFECTS, EffectBase, non_negative, positive
+from twin.physics.base import EFFECTS, EffectBase, Ranges, above, at_least
 
 
 @EFFECTS.register("topdrive_control")
@@ -27,10 +28,14 @@ class TopdriveControl(EffectBase):
     kp: float = 5000.0
     ki: float = 500.0
 
-    INVALID = ({"kp": 0.0}, {"kp": -100.0}, {"ki": -1.0})
+    RANGES: ClassVar[Ranges] = {
+        # a hundred times the pipe's torsional impedance (465 N·m·s/rad, seed 000) is an
+        # ideal speed source already
+        "kp": above(0.0, 1e7, source="N·m·s/rad (seed 001 Eq. 5)", fit=(1.0, 1e5), log=True),
+        "ki": at_least(0.0, 1e6, source="N·m/rad (seed 001 Eq. 5)", fit=(0.1, 1e4), log=True),
+    }
 
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "kp") + non_negative(self, "ki")
+    INVALID = ({"kp": 0.0}, {"kp": -100.0}, {"ki": -1.0})
 
     def top_drive_pi(self) -> tuple[float, float]:
         return self.kp, self.ki

@@ -10,7 +10,11 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from twin.physics.base import BitContext, LawBase, State, positive, sign
+from twin.physics.base import BAND, MU, BitContext, LawBase, Range, Ranges, State, sign
+
+# The decay rate of the sliding coefficient, s/rad: seed 002 Tables 3.14-3.15 fit 0.04 ..
+# 0.5; above 100 s/rad the coefficient drops within 0.01 rad/s, a step in all but name.
+GAMMA = "decay rate, s/rad (seed 002 Tables 3.14-3.15: 0.04 .. 0.5)"
 
 
 class DryFrictionLaw(LawBase):
@@ -23,13 +27,18 @@ class DryFrictionLaw(LawBase):
 
     # A velocity-weakening law must not let the sliding coefficient exceed the static one.
     WEAKENING: ClassVar[bool] = True
+    RANGES: ClassVar[Ranges] = {
+        "mu_static": Range(0.0, 2.0, MU, lo_open=True),
+        "mu_kinetic": Range(0.0, 2.0, MU, lo_open=True),
+        "band": BAND,
+    }
 
     def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
         """Stribeck shape g (1 at rest, 0 in fast sliding); plain Coulomb friction by default."""
         return 0.0
 
     def check(self) -> list[tuple[str, object, str]]:
-        bad = positive(self, "mu_static", "mu_kinetic", "band")
+        bad: list[tuple[str, object, str]] = []
         if self.WEAKENING and self.mu_static < self.mu_kinetic:
             bad.append(("mu_static", self.mu_static, f"must be >= mu_kinetic {self.mu_kinetic}"))
         return bad

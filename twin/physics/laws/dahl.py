@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, LawBase, State, positive
+from twin.physics.base import BAND, LAWS, MU, BitContext, LawBase, Range, Ranges, State, above
 
 
 @LAWS.register("dahl")
@@ -35,6 +36,13 @@ class Dahl(LawBase):
 
     state_size = 1
 
+    RANGES: ClassVar[Ranges] = {
+        "mu": Range(0.0, 2.0, MU, lo_open=True),
+        # seed 003 Table 4.1 means 0.124 /rad; 1e4 /rad reaches Tc within 0.3 mrad of travel
+        "sigma0": above(0.0, 1e4, source="Dahl stiffness per Tc, 1/rad (seed 003: 0.124)"),
+        "band": BAND,
+    }
+
     INVALID = (
         {"mu": 0.0},
         {"mu": -0.3},
@@ -42,9 +50,6 @@ class Dahl(LawBase):
         {"sigma0": -5.0},
         {"band": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "mu", "sigma0", "band")
 
     @property
     def stick_band_rad_s(self) -> float:  # type: ignore[override]

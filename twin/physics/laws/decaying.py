@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, positive
-from twin.physics.laws._dry_friction import DryFrictionLaw
+from twin.physics.base import LAWS, BitContext, Ranges, above
+from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
 
 
 @LAWS.register("decaying")
@@ -27,6 +28,8 @@ class Decaying(DryFrictionLaw):
     gamma: float = 0.5
     band: float = 1e-4
 
+    RANGES: ClassVar[Ranges] = {**DryFrictionLaw.RANGES, "gamma": above(0.0, 100.0, source=GAMMA)}
+
     INVALID = (
         {"gamma": 0.0},
         {"gamma": -1.0},
@@ -34,9 +37,6 @@ class Decaying(DryFrictionLaw):
         {"mu_kinetic": -0.1},
         {"band": -1e-4},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return DryFrictionLaw.check(self) + positive(self, "gamma")
 
     def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
         return 1.0 / (1.0 + self.gamma * abs(omega_rad_s))

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, State, non_negative, positive
-from twin.physics.laws._dry_friction import DryFrictionLaw
+from twin.physics.base import LAWS, BitContext, Ranges, State, above, at_least
+from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
 
 
 @LAWS.register("exp_decay")
@@ -37,6 +38,14 @@ class ExpDecay(DryFrictionLaw):
     # The viscous term does not scale with WOB.
     WOB_SCALED = False
 
+    RANGES: ClassVar[Ranges] = {
+        **DryFrictionLaw.RANGES,
+        "gamma": above(0.0, 100.0, source=GAMMA),
+        # seed 002 used 0.01 N·m·s/rad at the lab rig; the pipe's torsional impedance
+        # (about 465 N·m·s/rad, seed 000) bounds what a bit can absorb by orders of magnitude
+        "c_b": at_least(0.0, 1e5, source="viscous bit damping, N·m·s/rad (seed 002: 0.01)"),
+    }
+
     INVALID = (
         {"gamma": 0.0},
         {"c_b": -0.01},
@@ -44,9 +53,6 @@ class ExpDecay(DryFrictionLaw):
         {"mu_static": 0.0},
         {"band": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return DryFrictionLaw.check(self) + positive(self, "gamma") + non_negative(self, "c_b")
 
     def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
         return math.exp(-self.gamma * abs(omega_rad_s))

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
-from twin.physics.base import LAWS, BitContext, LawBase, State, positive, sign
+from twin.physics.base import LAWS, BitContext, LawBase, Ranges, State, above, sign
 
 # Seed 000 Eq. 5, TOB in klbf.ft and DRPM in rev/min. The seed lists a6 twice; the second,
 # the cubic coefficient, is a7.
@@ -45,15 +46,17 @@ class FieldPiecewise(LawBase):
     wob_ref: float = 244.2e3
     scale: float = 1.0
 
+    RANGES: ClassVar[Ranges] = {
+        "wob_ref": above(0.0, 4e6, source="reference WOB, N (seed 000: 244.2e3)"),
+        "scale": above(0.0, 100.0, source="factor on the field curve (seed 000: 1)"),
+    }
+
     INVALID = (
         {"wob_ref": 0.0},
         {"wob_ref": -244.2e3},
         {"scale": 0.0},
         {"scale": -1.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "wob_ref", "scale")
 
     def _factor_nm_per_klbf_ft(self, ctx: BitContext) -> float:
         return self.scale * ctx.wob_n / self.wob_ref * NM_PER_KLBF_FT

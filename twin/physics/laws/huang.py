@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, State, positive, sign
-from twin.physics.laws._dry_friction import DryFrictionLaw
+from twin.physics.base import LAWS, BitContext, Ranges, State, above, sign
+from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
 
 
 @LAWS.register("huang")
@@ -39,6 +40,17 @@ class Huang(DryFrictionLaw):
     WEAKENING = False
     WOB_SCALED = False
 
+    RANGES: ClassVar[Ranges] = {
+        **DryFrictionLaw.RANGES,
+        "gamma": above(0.0, 100.0, source=GAMMA),
+        # intrinsic specific energy of rock: about 1e7 Pa (soft shale) to 1e9 Pa (hard
+        # granite), seed 002 Table 3.15 fits 2e8 Pa
+        "specific_energy_pa": above(0.0, 1e10, source="specific energy, Pa (seed 002: 2e8)"),
+        "blades": above(0.0, 50.0, source="PDC blades (seed 002: 4)"),
+        # a depth of cut per revolution beyond 0.1 m would take the bit's whole cutter out
+        "depth_of_cut_m": above(0.0, 0.1, source="depth of cut, m (seed 002: 7.11e-5)"),
+    }
+
     INVALID = (
         {"specific_energy_pa": 0.0},
         {"blades": 0},
@@ -50,7 +62,6 @@ class Huang(DryFrictionLaw):
 
     def check(self) -> list[tuple[str, object, str]]:
         bad = DryFrictionLaw.check(self)
-        bad += positive(self, "gamma", "specific_energy_pa", "depth_of_cut_m")
         if not (self.blades >= 1 and float(self.blades).is_integer()):
             bad.append(("blades", self.blades, "must be a whole number >= 1"))
         return bad

@@ -4,8 +4,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, LawBase, State, non_negative, positive, sign
+from twin.physics.base import (
+    BAND,
+    LAWS,
+    MU,
+    BitContext,
+    LawBase,
+    Range,
+    Ranges,
+    State,
+    above,
+    at_least,
+    sign,
+)
 from twin.physics.laws.tanh import tanh_rational
 
 
@@ -40,6 +53,20 @@ class RealHysteresis(LawBase):
     beta2: float = 0.38
     band: float = 1e-4
 
+    # the curve's coefficients (seed 002 Eq. 44-45, UFRJ fit); the bounds are the shapes a
+    # bounded, monotone-ish curve can take, far beyond the fit
+    RANGES: ClassVar[Ranges] = {
+        "mu": Range(0.0, 2.0, MU, lo_open=True),
+        "b1": above(0.0, 1e4, source="s/rad (UFRJ fit: 2.1)"),
+        "b2": at_least(0.0, 1e4, source="UFRJ fit: 4.2"),
+        "b3": above(0.0, 1e4, source="UFRJ fit: 0.0039"),
+        "b4": above(0.0, 10.0, source="exponent (UFRJ fit: 0.023)"),
+        "b5": above(0.0, 10.0, source="exponent (UFRJ fit: 2.05)"),
+        "beta1": Range(-1.0, 1.0, "1 + H > 0 (seed 002 Eq. 45)", lo_open=True, hi_open=True),
+        "beta2": at_least(0.0, 1e3, source="s^2/rad (UFRJ fit: 0.38)"),
+        "band": BAND,
+    }
+
     INVALID = (
         {"mu": 0.0},
         {"b1": 0.0},
@@ -53,12 +80,9 @@ class RealHysteresis(LawBase):
     )
 
     def check(self) -> list[tuple[str, object, str]]:
-        bad = positive(self, "mu", "b1", "b3", "b4", "band") + non_negative(self, "b2", "beta2")
         if self.b5 < self.b4:
-            bad.append(("b5", self.b5, f"must be >= b4 {self.b4} (bounded curve)"))
-        if not abs(self.beta1) < 1.0:
-            bad.append(("beta1", self.beta1, "must satisfy |beta1| < 1 (1 + H > 0)"))
-        return bad
+            return [("b5", self.b5, f"must be >= b4 {self.b4} (bounded curve)")]
+        return []
 
     @property
     def stick_band_rad_s(self) -> float:  # type: ignore[override]

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, LawBase, State, positive
+from twin.physics.base import LAWS, MU, BitContext, LawBase, Range, Ranges, State, above
 
 
 @LAWS.register("simplified")
@@ -24,15 +25,19 @@ class Simplified(LawBase):
     mu: float = 0.55
     k: float = 0.47
 
+    RANGES: ClassVar[Ranges] = {
+        "mu": Range(0.0, 2.0, MU, lo_open=True),
+        # the speed of the peak: seed 000's field curve peaks at 0.47 rad/s; a peak beyond
+        # 100 rad/s (950 rpm) lies beyond any drilling speed
+        "k": above(0.0, 100.0, source="peak speed, rad/s (seed 000: 0.47)"),
+    }
+
     INVALID = (
         {"mu": 0.0},
         {"mu": -0.5},
         {"k": 0.0},
         {"k": -1.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "mu", "k")
 
     def static_torque_nm(self, ctx: BitContext, z: State) -> float:
         return 0.0

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, positive, sign
+from twin.physics.base import LAWS, BitContext, Ranges, above, sign
 from twin.physics.laws._dry_friction import DryFrictionLaw
 
 
@@ -32,6 +33,12 @@ class Stefanski(DryFrictionLaw):
     alpha2: float = 33.64
     band: float = 1e-4
 
+    RANGES: ClassVar[Ranges] = {
+        **DryFrictionLaw.RANGES,
+        "alpha1": above(0.0, 1e4, source="1/s (seed 003 Table 4.1: 33.64)"),
+        "alpha2": above(0.0, 1e4, source="rad/s^2 (seed 003 Table 4.1: 33.64)"),
+    }
+
     INVALID = (
         {"alpha1": 0.0},
         {"alpha2": 0.0},
@@ -39,9 +46,6 @@ class Stefanski(DryFrictionLaw):
         {"mu_static": 0.1, "mu_kinetic": 0.15},
         {"mu_kinetic": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return DryFrictionLaw.check(self) + positive(self, "alpha1", "alpha2")
 
     def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
         accel = ctx.alpha_rad_s2

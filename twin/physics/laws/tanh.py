@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
-from twin.physics.base import LAWS, BitContext, LawBase, State, non_negative, positive, sign
+from twin.physics.base import LAWS, BitContext, LawBase, Ranges, State, above, at_least, sign
 
 
 def tanh_rational(
@@ -47,6 +48,15 @@ class Tanh(LawBase):
     b3: float = 0.05 / RAD_S_PER_RPM**2
     wob_ref: float = 244.2e3
 
+    RANGES: ClassVar[Ranges] = {
+        # the largest top drives deliver about 150 kft.lbf (2e5 N·m)
+        "b0": above(0.0, 2e5, source="N·m at wob_ref (seed 000: 5654)"),
+        "b1": above(0.0, 1e3, source="s/rad (seed 000: 0.4775)"),
+        "b2": at_least(0.0, 1e3, source="s/rad (seed 000: 8.785)"),
+        "b3": above(0.0, 1e4, source="s^2/rad^2 (seed 000: 4.559)"),
+        "wob_ref": above(0.0, 4e6, source="reference WOB, N (seed 000: 244.2e3)"),
+    }
+
     INVALID = (
         {"b0": 0.0},
         {"b1": -0.5},
@@ -54,9 +64,6 @@ class Tanh(LawBase):
         {"b3": 0.0},
         {"wob_ref": 0.0},
     )
-
-    def check(self) -> list[tuple[str, object, str]]:
-        return positive(self, "b0", "b1", "b3", "wob_ref") + non_negative(self, "b2")
 
     def static_torque_nm(self, ctx: BitContext, z: State) -> float:
         return 0.0
