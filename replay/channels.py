@@ -11,6 +11,7 @@ rather than spelling them again; a name is looked up by any of its three forms.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -52,6 +53,9 @@ class Signal:
     # the TOB, a lab rig's surface torque is the motor's)
     other_sources: tuple[str, ...] = ()
     angle: str | None = None  # the true angle an encoder of this speed counts
+    # the plausible range of a value on the wire (its unit): beyond it a value is a unit
+    # error or a broken sensor, refused on import
+    plausible: tuple[float, float] = (-math.inf, math.inf)
     si_factor: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -85,6 +89,14 @@ class Signal:
         encoder counts."""
         return (*self.sources, self.angle) if self.angle else self.sources
 
+    def implausible(self, value: float) -> str | None:
+        """Why ``value`` (wire unit) is implausible, or None: it names the value and the range
+        (a non-finite value is the codec's to refuse)."""
+        lo, hi = self.plausible
+        if not math.isfinite(value) or lo <= value <= hi:
+            return None
+        return f"{self.wire} = {value:g} is outside {lo:g} .. {hi:g} {self.unit}"
+
     def names(self) -> tuple[str, ...]:
         return tuple(n for n in (self.wire, self.channel, self.sim_output) if n)
 
@@ -95,20 +107,59 @@ class Signal:
         return value / self.si_factor
 
 
-TOP_SPEED = Signal(SURFACE.name, "rpm", "omega_top_rad_s", "top_speed", angle="phi_top_rad")
-SETPOINT = Signal(SURFACE.name, "setpoint_rpm", "setpoint_rad_s")
+# Plausible ranges. Set points: a top drive or lab rig beyond 1000 rpm is a unit error
+# (rad/s or rev/s for rpm). The bit overshoots the surface speed in slip, up to about three
+# times (seed 000 Fig. 2). Torques: the largest top drives deliver about 150 kft.lbf
+# (2e5 N·m). WOB: no more than the weight of a 10 km string of heavy pipe (4e6 N); a
+# downhole sub reads some tension off bottom. Depth: the deepest well reached 12.3 km.
+# ROP: the fastest drilling is a few hundred m/h.
+MAX_RPM = 1000.0
+MAX_BIT_RPM = 3 * MAX_RPM
+MAX_TORQUE_NM = 2e5
+MAX_WOB_N = 4e6
+TORQUE = (-MAX_TORQUE_NM, MAX_TORQUE_NM)
+WOB = (-1e6, MAX_WOB_N)
+
+TOP_SPEED = Signal(
+    SURFACE.name,
+    "rpm",
+    "omega_top_rad_s",
+    "top_speed",
+    angle="phi_top_rad",
+    plausible=(-MAX_RPM, MAX_RPM),
+)
+SETPOINT = Signal(SURFACE.name, "setpoint_rpm", "setpoint_rad_s", plausible=(-MAX_RPM, MAX_RPM))
 SURFACE_TORQUE = Signal(
-    SURFACE.name, "torque_nm", "surface_torque_nm", "surface_torque", ("motor_torque_nm",)
+    SURFACE.name,
+    "torque_nm",
+    "surface_torque_nm",
+    "surface_torque",
+    ("motor_torque_nm",),
+    plausible=TORQUE,
 )
-MOTOR_TORQUE = Signal(SURFACE.name, "motor_torque_nm", "motor_torque_nm", "motor_torque")
-SURFACE_WOB = Signal(SURFACE.name, "wob_n", "wob_applied_n")
-BIT_DEPTH = Signal(SURFACE.name, "bit_depth_m", "bit_depth_m")
-ROP = Signal(SURFACE.name, "rop_m_h", "rop_m_h")
-BIT_SPEED = Signal(DOWNHOLE.name, "rpm", "omega_bit_rad_s", "bit_speed", angle="phi_bit_rad")
+MOTOR_TORQUE = Signal(
+    SURFACE.name, "motor_torque_nm", "motor_torque_nm", "motor_torque", plausible=TORQUE
+)
+SURFACE_WOB = Signal(SURFACE.name, "wob_n", "wob_applied_n", plausible=WOB)
+BIT_DEPTH = Signal(SURFACE.name, "bit_depth_m", "bit_depth_m", plausible=(0.0, 2e4))
+ROP = Signal(SURFACE.name, "rop_m_h", "rop_m_h", plausible=(-1e3, 1e3))
+BIT_SPEED = Signal(
+    DOWNHOLE.name,
+    "rpm",
+    "omega_bit_rad_s",
+    "bit_speed",
+    angle="phi_bit_rad",
+    plausible=(-MAX_BIT_RPM, MAX_BIT_RPM),
+)
 DOWNHOLE_TORQUE = Signal(
-    DOWNHOLE.name, "torque_nm", "downhole_torque_nm", "downhole_torque", ("tob_nm",)
+    DOWNHOLE.name,
+    "torque_nm",
+    "downhole_torque_nm",
+    "downhole_torque",
+    ("tob_nm",),
+    plausible=TORQUE,
 )
-DOWNHOLE_WOB = Signal(DOWNHOLE.name, "wob_n", "wob_n")
+DOWNHOLE_WOB = Signal(DOWNHOLE.name, "wob_n", "wob_n", plausible=WOB)
 
 SIGNALS: tuple[Signal, ...] = (
     TOP_SPEED,
@@ -144,6 +195,15 @@ def signal(name: str, among: Iterable[Signal] = SIGNALS, kind: str = "signal") -
     if found is None or found not in rows:
         raise UnknownSignalError(name, (n for r in rows for n in r.names()), kind)
     return found
+
+
+def implausible(topic: str, fields: Mapping[str, Any]) -> str | None:
+    """Why a sample of ``topic`` holds an implausible value (the first), or None."""
+    for row in of_topic(topic):
+        value = fields.get(row.field)
+        if isinstance(value, int | float) and (why := row.implausible(value)):
+            return why
+    return None
 
 
 def of_topic(topic: str) -> tuple[Signal, ...]:

@@ -17,6 +17,7 @@ filled. Required fields that a source does not measure are null.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 from collections.abc import Iterator, Mapping
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
+import numpy as np
 import yaml
 
 import schemas
@@ -33,9 +35,12 @@ from replay.importers import (
     BAD_CELL,
     BAD_TIME,
     EMPTY_ROW,
+    LONG_ROW,
+    SHORT_ROW,
     ImportSummary,
     convert,
     field_unit,
+    time_unit_warning,
     write_import,
 )
 from replay.topics import DOWNHOLE, META_RIG, SURFACE, TRUTH
@@ -131,12 +136,28 @@ def _number(cell: str) -> float | None:
 
 
 def _samples(
-    rows: Iterator[dict[str, str]], time_col: Column, columns: list[Column], t0_ns: int
+    reader: csv.DictReader,
+    time_col: Column,
+    columns: list[Column],
+    t0_ns: int,
+    examples: dict[str, str],
+    speeds: dict[str, list[tuple[float, float]]],
 ) -> Iterator[tuple[str, dict[str, Any] | str]]:
+    """Candidate samples of every row; a ragged row (fewer or more cells than the header)
+    is refused whole, its first line kept in ``examples``, and the (time, rpm) pairs of
+    every stream in ``speeds`` (for the time unit check)."""
     by_topic: dict[str, list[Column]] = {}
     for c in columns:
         by_topic.setdefault(c.topic, []).append(c)
-    for row in rows:
+    width = len(reader.fieldnames or ())
+    for row in reader:
+        # DictReader keeps extra cells under None and fills missing ones with None
+        ragged = LONG_ROW if None in row else SHORT_ROW if None in row.values() else None
+        if ragged:
+            n = width + len(row[None]) if None in row else sum(v is not None for v in row.values())
+            examples.setdefault(ragged[1], f"line {reader.line_num}: {n} fields, header {width}")
+            yield ragged
+            continue
         filled = {
             topic: [c for c in cols if (row.get(c.column) or "").strip()]
             for topic, cols in by_topic.items()
@@ -150,7 +171,8 @@ def _samples(
             for topic in topics:
                 yield topic, BAD_TIME
             continue
-        t_ns = t0_ns + round(convert(t_s, time_col.unit, "s", "time") * 1e9)
+        t_s = convert(t_s, time_col.unit, "s", "time")
+        t_ns = t0_ns + round(t_s * 1e9)
         for topic in topics:
             sample = _base(topic, t_ns)
             bad = False
@@ -160,7 +182,21 @@ def _samples(
                     bad = True
                     break
                 sample[c.field] = convert(value, c.unit, c.target_unit, c.column)
+            if not bad and isinstance(sample.get("rpm"), float):
+                speeds.setdefault(topic, []).append((t_s, sample["rpm"]))
             yield topic, (BAD_CELL if bad else sample)
+
+
+def _time_warnings(
+    speeds: dict[str, list[tuple[float, float]]], time_col: Column
+) -> tuple[str, ...]:
+    """The time unit check on the bit speed, else the top speed."""
+    for topic in (DOWNHOLE.name, SURFACE.name):
+        if len(speeds.get(topic, ())) > 1:
+            t, rpm = np.array(speeds[topic]).T
+            warning = time_unit_warning(t, rpm, time_col.unit, time_col.column)
+            return (f"{topic}: {warning}",) if warning else ()
+    return ()
 
 
 def import_csv(
@@ -197,4 +233,8 @@ def import_csv(
             "columns": Path(columns_path).read_text(encoding="utf-8"),
         },
     }
-    return write_import(path, out, _samples(reader, time_col, columns, t0_ns), metadata)
+    examples: dict[str, str] = {}
+    speeds: dict[str, list[tuple[float, float]]] = {}
+    samples = _samples(reader, time_col, columns, t0_ns, examples, speeds)
+    summary = write_import(path, out, samples, metadata, examples)
+    return dataclasses.replace(summary, warnings=_time_warnings(speeds, time_col))

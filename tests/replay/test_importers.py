@@ -233,3 +233,80 @@ def test_the_import_command_exits_non_zero_on_an_empty_csv(
     )
     assert "twin import: error: " in capsys.readouterr().err
     assert not out.exists()
+
+
+def stick_slip_csv(path: Path, t_scale: float, torque_factor: float = 1.0) -> None:
+    """40 s at 100 Hz of a bit speed in stick-slip (period 4 s, 0 .. 240 rpm) and its
+    torque (kN·m), the time column written as t_scale times seconds."""
+    t = np.arange(0.0, 40.0, 0.01)
+    rpm = 120.0 * (1.0 - np.cos(2 * np.pi * t / 4.0))
+    torque = torque_factor * (10.0 + 2.0 * np.sin(2 * np.pi * t / 4.0))
+    lines = ["t,DRPM,DTOR"] + [
+        f"{a * t_scale:.6g},{b:.6g},{c:.6g}" for a, b, c in zip(t, rpm, torque, strict=True)
+    ]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _import(tmp_path: Path, data: Path, time_unit: str = "s") -> object:
+    cmap = tmp_path / "map.yaml"
+    cmap.write_text(
+        f"time: {{column: t, unit: {time_unit}}}\n"
+        "downhole.rpm: {column: DRPM, unit: rpm}\n"
+        "downhole.torque: {column: DTOR, unit: kN.m}\n",
+        encoding="utf-8",
+    )
+    return import_csv(data, cmap, rig_metadata(rig_path("field-5200m")), tmp_path / "o.mcap")
+
+
+def test_ragged_rows_are_refused_whole_and_counted_with_their_first_line(
+    tmp_path: Path, csv_files: tuple[Path, Path]
+) -> None:
+    data, cmap = csv_files
+    rows = [*ROWS[:6], "100,120,10", "120,118,11,56,1000.2,8.0,9.4,,7,7", "130,118,11,56,1000.2"]
+    data.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    summary = import_csv(data, cmap, rig_metadata(rig_path("field-5200m")), tmp_path / "o.mcap")
+    assert summary.bad_rows == {"too few fields": 2, "too many fields": 1}
+    assert summary.written == {"surface": 3, "downhole": 5, "truth": 2}  # rows 1-5 only
+    text = summary.text()
+    assert "2 rows refused: too few fields" in text
+    assert "too few fields, first: line 7: 3 fields, header 8" in text
+    assert "too many fields, first: line 8: 10 fields, header 8" in text
+
+
+def test_a_torque_beyond_its_plausible_range_is_refused_naming_value_and_range(
+    tmp_path: Path,
+) -> None:
+    data = tmp_path / "log.csv"
+    stick_slip_csv(data, 1.0)
+    text = data.read_text().splitlines()
+    text[5] = "0.04,1.2,13560"  # kN·m written as N·m: 1e3 too large
+    data.write_text("\n".join(text) + "\n")
+    summary = _import(tmp_path, data)
+    assert summary.rejected["downhole"] == {"out_of_range": 1}
+    assert summary.written["downhole"] == 3999
+    assert (
+        "out_of_range, first: downhole.torque_nm = 1.356e+07 is outside -200000 .. 200000 N * m"
+        in summary.text()
+    )
+
+
+@pytest.mark.parametrize(
+    ("t_scale", "unit", "likely"), [(1000.0, "s", "ms"), (1e6, "s", "us"), (1.0, "ms", "s")]
+)
+def test_a_time_column_in_the_wrong_unit_is_flagged_with_the_evidence(
+    tmp_path: Path, t_scale: float, unit: str, likely: str
+) -> None:
+    data = tmp_path / "log.csv"
+    stick_slip_csv(data, t_scale)
+    summary = _import(tmp_path, data, unit)
+    (warning,) = summary.warnings
+    assert warning.startswith(f"downhole: time column 't' declared in {unit}")
+    assert "median step" in warning and "span" in warning
+    assert warning.endswith(f"the column looks like {likely}")
+    assert f"warning: {warning}" in summary.text()
+
+
+def test_a_time_column_in_the_right_unit_gives_no_warning(tmp_path: Path) -> None:
+    data = tmp_path / "log.csv"
+    stick_slip_csv(data, 1000.0)
+    assert _import(tmp_path, data, "ms").warnings == ()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 T0_HELP = "ISO 8601 time added to the file's time axis (default: the file's own, from epoch 0)"
@@ -36,6 +37,8 @@ def run_csv(args: argparse.Namespace) -> int:
     rig = rig_metadata(Path(args.rig))
     summary = import_csv(args.file, args.columns, rig, args.out, t0_ns=parse_t0(args.t0))
     print(summary.text())
+    for warning in summary.warnings:
+        print(f"twin import: warning: {warning}", file=sys.stderr)
     return 0
 
 
