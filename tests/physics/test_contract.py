@@ -281,9 +281,7 @@ def test_unknown_and_non_finite_parameters_are_refused(kind: str, name: str) -> 
 
 
 @pytest.mark.parametrize(("kind", "name"), ALL)
-def test_every_parameter_has_a_physical_range_with_its_default_inside(
-    kind: str, name: str
-) -> None:
+def test_every_parameter_has_a_physical_range_with_its_default_inside(kind: str, name: str) -> None:
     cls = REGISTRY[kind].get(name)
     if cls.__module__.startswith("twin."):  # a plug-in may leave a parameter without one
         assert set(numeric_fields(cls)) <= set(cls.RANGES), name
