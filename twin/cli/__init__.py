@@ -4,11 +4,69 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from twin.errors import EXPECTED_ERRORS
+from twin.physics.base import Range, above, at_least
+from twin.sim.simulator import MAX_DURATION_S, MAX_SPEED_RPM, MAX_STEP_S, MAX_WOB_N
+
+# The ranges of the numeric flags, each checked by argparse before any work starts.
+SPEED_RPM = Range(-MAX_SPEED_RPM, MAX_SPEED_RPM)
+WOB_N = at_least(0.0, MAX_WOB_N)
+STEP_S = above(0.0, MAX_STEP_S)
+DURATION_S = above(0.0, MAX_DURATION_S)
+TIME_S = at_least(0.0, MAX_DURATION_S)  # a time into a log
+# seed 000 Sect. 2: a downhole sub samples at 10 kHz, the fastest acquisition in the seeds
+RATE_HZ = above(0.0, 1e4)
+PERCENT = at_least(0.0, 100.0)
+COUNT = at_least(1, 10_000_000)
+SEED = at_least(0, 2**32 - 1)  # numpy's seed range
+ELEMENT_M = above(0.0, 2e4)  # a lumped element no longer than the deepest well (12.3 km)
+
+
+def bounded(rng: Range, unit: str = "", kind: type = float) -> Callable[[str], float]:
+    """An argparse type: a number of ``kind`` inside ``rng``, else argparse's error naming
+    the value and the range (``argument --srpm: 1e6 is outside [-1000 .. 1000] rpm``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {kind.__name__}") from None
+        if not (math.isfinite(value) and rng.contains(value)):
+            raise argparse.ArgumentTypeError(f"{text} is outside {rng.text()} {unit}".rstrip())
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def sweep(rng: Range, unit: str = "") -> Callable[[str], str]:
+    """An argparse type: ``START:STOP:COUNT`` or one value, the values inside ``rng`` and
+    COUNT within ``COUNT``; kept as text for the sweep's own parser."""
+    value, count = bounded(rng, unit), bounded(COUNT, kind=int)
+
+    def parse(text: str) -> str:
+        parts = text.split(":")
+        if len(parts) not in (1, 3):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected START:STOP:COUNT or one value")
+        for part in parts[:2]:
+            value(part)
+        if len(parts) == 3:
+            count(parts[2])
+        return text
+
+    return parse
+
+
+def replay_rate(text: str) -> str:
+    """``--rate``: 'max' or a speed-up factor in (0, 1e6]; kept as text for the player."""
+    if text != "max":
+        bounded(above(0.0, 1e6))(text)
+    return text
 
 
 def add_zenoh_options(p: argparse.ArgumentParser) -> None:

@@ -6,7 +6,8 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from twin.cli import add_zenoh_options
+from twin.cli import DURATION_S, PERCENT, add_zenoh_options, bounded
+from twin.physics.base import above, at_least
 
 if TYPE_CHECKING:
     from twin.alerts.node import NodeConfig
@@ -37,12 +38,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="MILD,MODERATE,SEVERE",
         help="class thresholds of SS in %% (default 25,50,100)",
     )
-    p.add_argument("--hysteresis", type=float, default=10.0, help="class hysteresis, %% of SS")
     p.add_argument(
-        "--window", type=float, default=20.0, help="SS window before a period is known, s"
+        "--hysteresis", type=bounded(PERCENT, "%"), default=10.0, help="class hysteresis, %% of SS"
     )
     p.add_argument(
-        "--periods-per-window", type=float, default=1.5, help="SS window in stick-slip periods"
+        "--window",
+        type=bounded(DURATION_S, "s"),
+        default=20.0,
+        help="SS window before a period is known, s",
+    )
+    p.add_argument(
+        "--periods-per-window",
+        type=bounded(above(0.0, 100.0)),
+        default=1.5,
+        help="SS window in stick-slip periods",
     )
     p.add_argument(
         "--bit-source",
@@ -52,13 +61,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--change-threshold",
-        type=float,
+        type=bounded(above(0.0, 100.0)),
         default=0.3,
         help="formation CUSUM threshold, relative change x s (default 0.3)",
     )
     p.add_argument(
         "--change-drift",
-        type=float,
+        type=bounded(at_least(0.0, 1.0)),
         default=0.05,
         help="formation CUSUM drift: relative change ignored (default 0.05)",
     )

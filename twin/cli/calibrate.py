@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from twin.cli import COUNT, STEP_S, bounded
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -38,8 +40,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S:E",
         help="validation window (default: the log after the fit window, else before)",
     )
-    p.add_argument("--dt", type=float, default=None, help="simulation step, s (default: auto)")
-    p.add_argument("--iterations", type=int, default=12, help="least-squares budget per stage")
+    p.add_argument(
+        "--dt", type=bounded(STEP_S, "s"), default=None, help="simulation step, s (default: auto)"
+    )
+    p.add_argument(
+        "--iterations",
+        type=bounded(COUNT, kind=int),
+        default=12,
+        help="least-squares budget per stage",
+    )
     p.set_defaults(func=run)
 
 

@@ -7,6 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
+from twin.cli import COUNT, STEP_S, bounded
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -30,10 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAME,...",
         help="candidate effects (default: every registered effect not in the model)",
     )
-    p.add_argument("--dt", type=float, default=None, help="simulation step, s (default: auto)")
+    p.add_argument(
+        "--dt", type=bounded(STEP_S, "s"), default=None, help="simulation step, s (default: auto)"
+    )
     p.add_argument(
         "--jobs",
-        type=int,
+        type=bounded(COUNT, kind=int),
         default=None,
         help="processes fitting candidates in parallel (default: up to 2)",
     )

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from twin.cli import ELEMENT_M, STEP_S, WOB_N, bounded
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("estimate", help="estimate the bit state over a log (offline twin)")
@@ -14,10 +16,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="MCAP file for bit_state, bit_state_smoothed")
     p.add_argument("--no-downhole", action="store_true", help="withhold the downhole stream")
     p.add_argument("--score", action="store_true", help="print JSON scores against truth")
-    p.add_argument("--wob", type=float, default=None, help="WOB (N) when no stream has it")
-    p.add_argument("--dt", type=float, default=0.01, help="filter step, s (default 0.01)")
     p.add_argument(
-        "--element-length", type=float, default=400.0, help="filter lumping, m (default 400)"
+        "--wob", type=bounded(WOB_N, "N"), default=None, help="WOB (N) when no stream has it"
+    )
+    p.add_argument(
+        "--dt", type=bounded(STEP_S, "s"), default=0.01, help="filter step, s (default 0.01)"
+    )
+    p.add_argument(
+        "--element-length",
+        type=bounded(ELEMENT_M, "m"),
+        default=400.0,
+        help="filter lumping, m (default 400)",
     )
     p.set_defaults(func=run)
 

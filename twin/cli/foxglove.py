@@ -6,7 +6,7 @@ import argparse
 import functools
 import sys
 
-from twin.cli import add_zenoh_options
+from twin.cli import COUNT, add_zenoh_options, bounded
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--port", type=int, default=8765, help="WebSocket port (default 8765; 0: any free port)"
     )
-    p.add_argument("--queue-size", type=int, default=5000, help="bounded receive queue length")
+    p.add_argument(
+        "--queue-size",
+        type=bounded(COUNT, kind=int),
+        default=5000,
+        help="bounded receive queue length",
+    )
     p.set_defaults(func=run)
 
 

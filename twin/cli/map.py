@@ -11,6 +11,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from twin.analysis.stability import parse_range, run_dask, stability_map
+from twin.cli import COUNT, DURATION_S, SPEED_RPM, STEP_S, WOB_N, bounded, sweep
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.simulator import STARTS
@@ -20,18 +21,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("map", help="stick-slip stability map over (SRPM, WOB)")
     p.add_argument("rig", help="rig YAML")
     p.add_argument("--model", required=True, help="model YAML")
-    p.add_argument("--srpm", default="60:180:13", help="START:STOP:COUNT in rpm")
-    p.add_argument("--wob", default="50e3:300e3:11", help="START:STOP:COUNT in N")
-    p.add_argument("--duration", type=float, default=60.0, help="run length per point, s")
+    p.add_argument(
+        "--srpm", type=sweep(SPEED_RPM, "rpm"), default="60:180:13", help="START:STOP:COUNT in rpm"
+    )
+    p.add_argument(
+        "--wob", type=sweep(WOB_N, "N"), default="50e3:300e3:11", help="START:STOP:COUNT in N"
+    )
+    p.add_argument(
+        "--duration", type=bounded(DURATION_S, "s"), default=60.0, help="run length per point, s"
+    )
     p.add_argument(
         "--window",
-        type=float,
+        type=bounded(DURATION_S, "s"),
         default=None,
         help="SS window at the end of each run, s (default min(20, duration/2))",
     )
     p.add_argument("--start", choices=STARTS, default="rest")
-    p.add_argument("--dt", type=float, default=0.005, help="time step, s")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    p.add_argument("--dt", type=bounded(STEP_S, "s"), default=0.005, help="time step, s")
+    p.add_argument(
+        "--workers",
+        type=bounded(COUNT, kind=int),
+        default=None,
+        help="local processes (default: cores)",
+    )
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
     p.add_argument("--out", required=True, help="map.json")
     p.add_argument("--png", default=None, help="map image")

@@ -5,22 +5,31 @@ from __future__ import annotations
 import argparse
 import functools
 
-from twin.cli import add_zenoh_options
+from twin.cli import TIME_S, add_zenoh_options, bounded, replay_rate
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="publish a log on drill/<rig-id>/<topic> over Zenoh")
     p.add_argument("log", help="MCAP log (a truncated or damaged file replays what it holds)")
     p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
-    p.add_argument("--rate", default="1", help="speed-up of the log's timing: 1, 10, ... or max")
+    p.add_argument(
+        "--rate",
+        type=replay_rate,
+        default="1",
+        help="speed-up of the log's timing: 1, 10, ... or max",
+    )
     p.add_argument("--loop", action="store_true", help="start again at the end (time goes on)")
-    p.add_argument("--start", type=float, default=None, help="s from the log's first message")
-    p.add_argument("--end", type=float, default=None, help="s from the log's first message")
+    p.add_argument(
+        "--start", type=bounded(TIME_S, "s"), default=None, help="s from the log's first message"
+    )
+    p.add_argument(
+        "--end", type=bounded(TIME_S, "s"), default=None, help="s from the log's first message"
+    )
     p.add_argument("--with-truth", action="store_true", help="publish the truth topic too")
     add_zenoh_options(p)
     p.add_argument(
         "--wait-subscriber",
-        type=float,
+        type=bounded(TIME_S, "s"),
         default=2.0,
         metavar="S",
         help="wait up to S s for subscribers before publishing (default 2)",

@@ -6,7 +6,7 @@ import argparse
 import functools
 import signal
 
-from twin.cli import add_zenoh_options
+from twin.cli import COUNT, WOB_N, add_zenoh_options, bounded
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rig-id", required=True, help="rig id of the key expressions")
     add_zenoh_options(p)
     p.add_argument("--no-downhole", action="store_true", help="ignore the downhole stream")
-    p.add_argument("--wob", type=float, default=None, help="WOB (N) when no stream has it")
+    p.add_argument(
+        "--wob", type=bounded(WOB_N, "N"), default=None, help="WOB (N) when no stream has it"
+    )
     p.add_argument(
         "--downhole-clock-offset",
         type=float,
@@ -24,7 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="downhole clock minus surface clock, s (default: from the replay's scenario)",
     )
-    p.add_argument("--queue-size", type=int, default=2000, help="bounded input queue length")
+    p.add_argument(
+        "--queue-size",
+        type=bounded(COUNT, kind=int),
+        default=2000,
+        help="bounded input queue length",
+    )
     p.set_defaults(func=run)
 
 

@@ -6,6 +6,7 @@ import argparse
 
 from replay.units import RAD_S_PER_RPM
 from twin.analysis.stick_slip import stick_slip_index_pct
+from twin.cli import DURATION_S, SPEED_RPM, STEP_S, WOB_N, bounded
 from twin.physics.model import load_model
 from twin.rig import load_rig
 from twin.sim.simulator import STARTS, Drive, simulate
@@ -15,10 +16,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="simulate a rig and model at a surface speed and WOB")
     p.add_argument("rig", help="rig YAML")
     p.add_argument("--model", required=True, help="model YAML")
-    p.add_argument("--srpm", type=float, required=True, help="surface speed set point, rpm")
-    p.add_argument("--wob", type=float, required=True, help="weight on bit, N")
-    p.add_argument("--duration", type=float, default=60.0, help="s")
-    p.add_argument("--dt", type=float, default=0.005, help="time step, s")
+    p.add_argument(
+        "--srpm", type=bounded(SPEED_RPM, "rpm"), required=True, help="surface speed set point, rpm"
+    )
+    p.add_argument("--wob", type=bounded(WOB_N, "N"), required=True, help="weight on bit, N")
+    p.add_argument("--duration", type=bounded(DURATION_S, "s"), default=60.0, help="s")
+    p.add_argument("--dt", type=bounded(STEP_S, "s"), default=0.005, help="time step, s")
     p.add_argument("--start", choices=STARTS, default="rest")
     p.add_argument("--out", default=None, help="write the run as an MCAP log")
     p.add_argument("--plot", default=None, help="write a PNG plot of the run")

@@ -7,6 +7,8 @@ import argparse
 import functools
 from pathlib import Path
 
+from twin.cli import DURATION_S, SEED, bounded, replay_rate
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -15,17 +17,24 @@ def register(sub: argparse._SubParsersAction) -> None:
         "twin, alerts and recorder with a live view; writes the recording and a report",
     )
     p.add_argument("log", nargs="?", default=None, help="MCAP log (default: generated)")
-    p.add_argument("--rate", default="10", help="replay speed-up: 1, 10, ... or max (default 10)")
+    p.add_argument(
+        "--rate",
+        type=replay_rate,
+        default="10",
+        help="replay speed-up: 1, 10, ... or max (default 10)",
+    )
     p.add_argument("--out", default="out", help="output directory (default out)")
     p.add_argument(
         "--duration",
-        type=float,
+        type=bounded(DURATION_S, "s"),
         default=None,
         metavar="S",
         help="s of generated log (default 240), or of the given log from its start",
     )
     p.add_argument("--rig-id", default="demo", help="rig id of the key expressions")
-    p.add_argument("--seed", type=int, default=0, help="seed of the generated log")
+    p.add_argument(
+        "--seed", type=bounded(SEED, kind=int), default=0, help="seed of the generated log"
+    )
     p.add_argument("--rig", default=None, help="rig YAML (default: the log's scenario's)")
     p.add_argument("--model", default=None, help="twin model YAML (default: the scenario's)")
     p.add_argument(

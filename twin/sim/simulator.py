@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from replay.channels import MAX_RPM, MAX_WOB_N
 from replay.units import RAD_S_PER_RPM
 from twin.errors import SimulationError
 from twin.physics.base import BitContext, EffectBase, State
@@ -33,11 +34,16 @@ from twin.rig import LumpedChain
 from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
 
 STARTS = ("rest", "steady")
-# A top-drive or lab-rig set point beyond this is a unit error (rad/s or rev/s for rpm).
-MAX_SPEED_RPM = 1000.0
+# A set point or WOB beyond the channel table's plausible range is a unit error.
+MAX_SPEED_RPM = MAX_RPM
 # A run whose records would take more memory than this is refused before anything is
 # allocated (a 1e9 s run at 5 ms asked for 1.46 TiB).
 MAX_RECORD_BYTES = 4 * 2**30
+# A step beyond a second cannot follow stick-slip (periods of seconds, seed 000 Fig. 2).
+MAX_STEP_S = 1.0
+# No run longer than this fits MAX_RECORD_BYTES, even at the coarsest step and with the
+# smallest model (two states: 9 words a step), so a flag asking for more is refused at once.
+MAX_DURATION_S = MAX_RECORD_BYTES / (8 * 9) * MAX_STEP_S
 
 
 @dataclass(frozen=True)
@@ -59,8 +65,8 @@ class Drive:
                 f"surface speed must be finite and within +-{MAX_SPEED_RPM:g} rpm, "
                 f"got {srpm_rpm!r} rpm"
             )
-        if not (math.isfinite(wob_n) and wob_n >= 0):
-            raise SimulationError(f"WOB must be finite and >= 0 N, got {wob_n!r}")
+        if not (math.isfinite(wob_n) and 0 <= wob_n <= MAX_WOB_N):
+            raise SimulationError(f"WOB must be within 0 .. {MAX_WOB_N:g} N, got {wob_n!r}")
         if not ramp_s > 0:
             raise SimulationError(f"ramp time must be > 0 s, got {ramp_s!r}")
         return cls(srpm_rad_s=srpm_rpm * RAD_S_PER_RPM, wob_const_n=wob_n, ramp_s=ramp_s)
@@ -416,9 +422,10 @@ def simulate(
         raise SimulationError(f"duration must be > 0 s, got {duration_s!r}")
     if record_every < 1:
         raise SimulationError(f"record_every must be >= 1, got {record_every!r}")
-    if not (dt_s > 0 and dt_s <= duration_s):
+    if not (0 < dt_s <= min(duration_s, MAX_STEP_S)):
         raise SimulationError(
-            f"step must be > 0 s and at most the duration {duration_s!r} s, got {dt_s!r}"
+            f"step must be > 0 s and at most the duration {duration_s!r} s and "
+            f"{MAX_STEP_S:g} s, got {dt_s!r}"
         )
     stepper = Stepper(chain, model, dt_s)
     n_steps = max(1, round(duration_s / dt_s))

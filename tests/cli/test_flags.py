@@ -1,0 +1,59 @@
+"""Numeric flags are bounded by argparse before any work starts, naming the value and the
+range; the ranges are the simulator's and the channel table's limits."""
+
+from __future__ import annotations
+
+import pytest
+
+from twin.cli import bounded, main
+from twin.physics.base import above
+from twin.sim.simulator import MAX_DURATION_S, MAX_RECORD_BYTES, MAX_STEP_S
+
+SIM = ["simulate", "rig.yaml", "--model", "m.yaml", "--srpm", "100", "--wob", "1e5"]
+LOG = ["log.mcap", "--model", "m.yaml"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["generate", "field", "--out", "o.mcap", "--duration", "1e9"],
+            "--duration: 1e9 is outside",
+        ),
+        (["generate", "field", "--out", "o.mcap", "--surface-hz", "1e7"], "--surface-hz: 1e7"),
+        (["generate", "field", "--out", "o.mcap", "--seed", "-1"], "--seed: -1 is outside"),
+        ([*SIM, "--srpm", "1e6"], "--srpm: 1e6 is outside [-1000 .. 1000] rpm"),
+        ([*SIM, "--wob", "-5"], "--wob: -5 is outside [0 .. 4e+06] N"),
+        ([*SIM, "--dt", "10", "--duration", "5"], "--dt: 10 is outside (0 .. 1] s"),
+        ([*SIM, "--duration", "nan"], "--duration: nan is outside"),
+        ([*SIM, "--duration", "ten"], "--duration: 'ten' is not float"),
+        (["estimate", *LOG, "--dt", "0"], "--dt: 0 is outside (0 .. 1] s"),
+        (["estimate", *LOG, "--wob", "1e9"], "--wob: 1e9 is outside"),
+        (["diagnose", *LOG, "--out", "d", "--dt", "5"], "--dt: 5 is outside"),
+        (["diagnose", *LOG, "--out", "d", "--jobs", "0"], "--jobs: 0 is outside"),
+        (["calibrate", *LOG, "--fit", "law.mu", "--out", "o", "--iterations", "0"], "0 is outside"),
+        (["alerts", "--offline", "l.mcap", "--hysteresis", "200"], "--hysteresis: 200 is outside"),
+        (["alerts", "--offline", "l.mcap", "--window", "-1"], "--window: -1 is outside"),
+        (["replay", "l.mcap", "--rig-id", "r", "--rate", "0"], "--rate: 0 is outside (0 .. 1e+06]"),
+        (["replay", "l.mcap", "--rig-id", "r", "--rate", "fast"], "--rate: 'fast' is not float"),
+        (["replay", "l.mcap", "--rig-id", "r", "--start", "-3"], "--start: -3 is outside"),
+        (["map", "rig.yaml", "--model", "m", "--out", "o", "--srpm", "60:1e5:3"], "1e5 is outside"),
+        (["map", "rig.yaml", "--model", "m", "--out", "o", "--wob", "1:2:0"], "0 is outside"),
+        (["map", "rig.yaml", "--model", "m", "--out", "o", "--wob", "1:2"], "expected START:STOP"),
+        (["up", "--duration", "0"], "--duration: 0 is outside"),
+    ],
+)
+def test_an_out_of_range_flag_is_an_argparse_error_naming_value_and_range(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert f"twin {argv[0]}: error: argument" in err and message in err, err
+
+
+def test_no_run_beyond_the_longest_duration_fits_the_memory_limit() -> None:
+    # at the coarsest step and with two states a step costs 9 words
+    assert pytest.approx(MAX_RECORD_BYTES) == MAX_DURATION_S / MAX_STEP_S * 9 * 8
+    assert bounded(above(0.0, 2.0), "s")("1.5") == 1.5
