@@ -60,9 +60,24 @@ def validate(data: Any, schema_name: str, source: str) -> dict[str, Any]:
     validator = jsonschema.Draft202012Validator(schemas.load(schema_name))
     errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.path), list(e.path)))
     if errors:
-        err = max(errors, key=lambda e: len(e.absolute_path))
+        err = _closest(max(errors, key=lambda e: len(e.absolute_path)))
+        if err.validator == "required":  # name the missing key, not the whole mapping
+            missing = next(k for k in err.validator_value if k not in err.instance)
+            raise ConfigError(source, _key_path((*err.absolute_path, missing)), None, "missing")
         raise ConfigError(source, _key_path(err.absolute_path), err.instance, err.message)
     return data
+
+
+def _closest(err: jsonschema.ValidationError) -> jsonschema.ValidationError:
+    """For a ``oneOf``/``anyOf`` that no branch matched, the first error of the branch that
+    came closest (fewest errors): a string rig without ``top_drive`` is told that, not
+    that it matches no schema."""
+    while err.context:
+        branches: dict[Any, list[jsonschema.ValidationError]] = {}
+        for sub in err.context:
+            branches.setdefault(sub.schema_path[0], []).append(sub)
+        err = min(branches.values(), key=len)[0]
+    return err
 
 
 def load_yaml(path: str | Path, schema_name: str) -> dict[str, Any]:
