@@ -107,18 +107,17 @@ class Signal:
         return value / self.si_factor
 
 
-# Plausible ranges. Set points: a top drive or lab rig beyond 1000 rpm is a unit error
-# (rad/s or rev/s for rpm). The bit overshoots the surface speed in slip, up to about three
-# times (seed 000 Fig. 2). Torques: the largest top drives deliver about 150 kft.lbf
-# (2e5 N·m). WOB: no more than the weight of a 10 km string of heavy pipe (4e6 N); a
-# downhole sub reads some tension off bottom. Depth: the deepest well reached 12.3 km.
+# Plausible ranges. Speeds: beyond 1000 rpm is a unit error (rad/s or rev/s for rpm), the
+# limit the message schemas hold too (schemas/*.schema.json). Torques: the largest top
+# drives deliver about 150 kft.lbf (2e5 N·m). WOB: no more than the weight of a 10 km string
+# of heavy pipe (4e6 N; >= 0 is the schemas'). Depth: the deepest well reached 12.3 km.
 # ROP: the fastest drilling is a few hundred m/h.
 MAX_RPM = 1000.0
-MAX_BIT_RPM = 3 * MAX_RPM
 MAX_TORQUE_NM = 2e5
 MAX_WOB_N = 4e6
+SPEED = (-MAX_RPM, MAX_RPM)
 TORQUE = (-MAX_TORQUE_NM, MAX_TORQUE_NM)
-WOB = (-1e6, MAX_WOB_N)
+WOB = (-math.inf, MAX_WOB_N)
 
 TOP_SPEED = Signal(
     SURFACE.name,
@@ -126,9 +125,9 @@ TOP_SPEED = Signal(
     "omega_top_rad_s",
     "top_speed",
     angle="phi_top_rad",
-    plausible=(-MAX_RPM, MAX_RPM),
+    plausible=SPEED,
 )
-SETPOINT = Signal(SURFACE.name, "setpoint_rpm", "setpoint_rad_s", plausible=(-MAX_RPM, MAX_RPM))
+SETPOINT = Signal(SURFACE.name, "setpoint_rpm", "setpoint_rad_s", plausible=SPEED)
 SURFACE_TORQUE = Signal(
     SURFACE.name,
     "torque_nm",
@@ -149,7 +148,7 @@ BIT_SPEED = Signal(
     "omega_bit_rad_s",
     "bit_speed",
     angle="phi_bit_rad",
-    plausible=(-MAX_BIT_RPM, MAX_BIT_RPM),
+    plausible=SPEED,
 )
 DOWNHOLE_TORQUE = Signal(
     DOWNHOLE.name,
