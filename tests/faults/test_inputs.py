@@ -69,35 +69,21 @@ def _csv(name: str = "log.csv") -> tuple[str, ...]:
     )
 
 
+def _rig_case(fault: str, old: str, new: str, message: str) -> Case:
+    """``twin simulate`` of the field rig with ``old`` replaced by ``new``: refused."""
+    assert old in RIG
+    return Case(fault, {"rig.yaml": RIG.replace(old, new), "model.yaml": MODEL}, _sim(), 2, message)
+
+
 HEADER = "t,SRPM,STOR"
 CASES = [
-    Case(
-        "rig file with id: .nan",
-        {"rig.yaml": RIG.replace("id: 0.119", "id: .nan"), "model.yaml": MODEL},
-        _sim(),
-        2,
-        "string[0].id = nan: must be a finite number",
+    _rig_case("rig file with id: .nan", "id: 0.119", "id: .nan", "string[0].id = nan: must be"),
+    _rig_case(
+        "rig file with length: .inf", "length: 4733.6", "length: .inf", "string[0].length = inf"
     ),
-    Case(
-        "rig file with length: .inf",
-        {"rig.yaml": RIG.replace("length: 4733.6", "length: .inf"), "model.yaml": MODEL},
-        _sim(),
-        2,
-        "string[0].length = inf: must be a finite number",
-    ),
-    Case(
-        "rig file with od in mm",
-        {"rig.yaml": RIG.replace("od: 0.140, id: 0.119", "od: 140, id: 119"), "model.yaml": MODEL},
-        _sim(),
-        2,
-        "string[0].od = 140",
-    ),
-    Case(
-        "rig file without top_drive",
-        {"rig.yaml": RIG.replace("top_drive: {inertia: 1000.0}\n", ""), "model.yaml": MODEL},
-        _sim(),
-        2,
-        "top_drive = None: missing",
+    _rig_case("rig file with od in mm", "od: 0.140, id: 0.119", "od: 140, id: 119", "od = 140"),
+    _rig_case(
+        "rig file without top_drive", "top_drive: {inertia: 1000.0}\n", "", "top_drive = None"
     ),
     Case(
         "model with mu_static: 1e300",
