@@ -222,6 +222,6 @@ def test_bad_input_is_refused_or_reported(
     fault_row(
         case.fault,
         f"written: {written}",
-        f"exit {done.returncode}: {line.strip()[:160]}",
+        f"exit {done.returncode}: {line.replace(f'{tmp_path}/', '').strip()[:200]}",
         "nothing written" if written == "nothing" else "the valid rows kept",
     )

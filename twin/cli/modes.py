@@ -6,6 +6,7 @@ import argparse
 import json
 
 from twin.analysis.modes import BOUNDARIES, natural_frequencies
+from twin.cli import COUNT, bounded
 from twin.rig import load_rig
 
 
@@ -13,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("modes", help="torsional natural frequencies of a rig")
     p.add_argument("rig", help="rig YAML")
     p.add_argument("--boundary", choices=BOUNDARIES, default="free")
-    p.add_argument("--count", type=int, default=6)
+    p.add_argument("--count", type=bounded(COUNT, kind=int), default=6)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=run)
 
