@@ -76,5 +76,6 @@ def test_windows_interleave_and_bad_windows_are_refused() -> None:
     assert parse_window("10:", 0.0, 59.0) == (10.0, 59.0)
     with pytest.raises(DiagnosisError, match="S:E"):
         parse_window("10", 0.0, 59.0)
-    with pytest.raises(DiagnosisError, match="beyond the readable data of the log, t = 0 .. 59 s"):
+    beyond = r"beyond the readable data of the log, t = 0 \.\. 59 s"
+    with pytest.raises(DiagnosisError, match=beyond):
         parse_window("70:80", 0.0, 59.0)
