@@ -40,7 +40,7 @@ docs: $(STAMP)
 # CI and `make test` leave out the extra-seed acceptance runs marked slow; `make test-all`
 # runs them too.
 test: system-deps lint docs
-	$(VENV)/bin/pytest -q -m "not slow"
+	$(VENV)/bin/pytest -q -m "not slow" --durations=15
 
 test-all: system-deps lint docs
 	$(VENV)/bin/pytest -q
