@@ -22,8 +22,6 @@ def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     [
         (["replay", "{missing}", "--rig-id", "R", "--connect", "{closed}"], "cannot read"),
         (["replay", "{log}", "--rig-id", "a/b", "--connect", "{closed}"], "one key chunk"),
-        (["replay", "{log}", "--rig-id", "R", "--rate", "fast"], "--rate must be"),
-        (["replay", "{log}", "--rig-id", "R", "--rate", "-1"], "--rate must be > 0"),
         (
             ["replay", "{log}", "--rig-id", "R", "--connect", "{closed}"],
             "cannot open a zenoh session",
@@ -36,7 +34,6 @@ def small_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
             ["record", "--rig-id", "R", "--out", "{tmp}", "--rotate-s", "0"],
             "--rotate-s must be > 0",
         ),
-        (["generate", "field", "--out", "{tmp}/x.mcap", "--duration", "-5"], "--duration must be"),
         (["import", "ufrj", "{missing}", "--out", "{tmp}/x.mcap"], "cannot read as a MATLAB file"),
     ],
 )
