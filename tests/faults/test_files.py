@@ -137,7 +137,9 @@ def test_damaged_file(
         f"{lost} of {sum(clean.counts().values())} messages ({where})",
         f"read_log: {len(log.damage)} damaged part(s), complete={log.complete}; estimate and "
         f"alerts: stderr and JSON damage entry",
-        f"exit {est.returncode}/{alerts.returncode}, readable {score['damage']['readable_s']}",
+        "exit {}/{}, readable data t = {:.1f} .. {:.1f} s".format(
+            est.returncode, alerts.returncode, *score["damage"]["readable_s"]
+        ),
     )
 
 
