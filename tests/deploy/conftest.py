@@ -14,6 +14,8 @@ from typing import Any
 import pytest
 import zenoh
 
+from twin.data import model_path, rig_path
+
 REPO = Path(__file__).resolve().parents[2]
 ZENOH_DIR = REPO / "deploy" / "zenoh"
 CERT_SCRIPT = REPO / "deploy" / "certs" / "make-test-certs.sh"
@@ -47,15 +49,16 @@ class Deployment:
     def endpoint(self, protocol: str = "tls") -> str:
         return f"{protocol}/127.0.0.1:{self.port}"
 
-    def file(self, name: str) -> Path:
+    def file(self, name: str, port: int | None = None) -> Path:
+        """``name`` bound to the certificates and to ``port`` (default: the deployment's)."""
         text = (ZENOH_DIR / name).read_text()
         assert DEFAULT_PORT in text, f"{name} names no endpoint on {DEFAULT_PORT}"
         bound = (
             text.replace('"certs/', f'"{self.certs}/')
             .replace('"deploy/zenoh/', f'"{ZENOH_DIR}/')
-            .replace(DEFAULT_PORT, f"127.0.0.1:{self.port}")
+            .replace(DEFAULT_PORT, f"127.0.0.1:{port or self.port}")
         )
-        path = self.out / name
+        path = self.out / (name if port is None else f"{port}-{name}")
         path.write_text(bound)
         return path
 
@@ -75,6 +78,41 @@ class Deployment:
 def deployment(test_certs: Path, closed_endpoint: str, tmp_path: Path) -> Deployment:
     port = int(closed_endpoint.rsplit(":", 1)[1])
     return Deployment(test_certs, port, tmp_path)
+
+
+@dataclass(frozen=True)
+class RigServices:
+    twin: Any
+    alerts: Any
+    recorder: Any
+
+
+@pytest.fixture
+def start_rig_services(
+    start_service: Callable[..., Any], deployment: Deployment
+) -> Callable[[str, Callable[[str], list[str]]], RigServices]:
+    """``start_rig_services(rig_id, options)``: the twin, the alert node and the recorder of
+    the field rig, each joined with ``options(role)`` (its client options), once all are
+    ready. They are started together and waited for together: each takes a second or two to
+    import."""
+
+    def start(rig_id: str, options: Callable[[str], list[str]]) -> RigServices:
+        rig = str(rig_path("field-5200m"))
+        twin = start_service(
+            "run", "--rig", rig, "--model", str(model_path("field-model1")), "--rig-id", rig_id,
+            *options("twin"),
+        )  # fmt: skip
+        alerts = start_service("alerts", "--rig-id", rig_id, "--rig", rig, *options("alerts"))
+        recorder = start_service(
+            "record", "--rig-id", rig_id, "--out", str(deployment.out / "rec"),
+            *options("recorder"),
+        )  # fmt: skip
+        twin.wait_for("ready")
+        alerts.wait_for("ready")
+        recorder.wait_for("writing")
+        return RigServices(twin, alerts, recorder)
+
+    return start
 
 
 @pytest.fixture

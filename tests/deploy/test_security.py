@@ -20,7 +20,6 @@ import zenoh
 
 from replay.mcaplog import read_log
 from replay.topics import alive_key, key, meta_key
-from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
 
 RIG = "sec-rig"
@@ -251,29 +250,19 @@ def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_spoofed_surface_data_never_reaches_the_rig_services(
-    deployment, start_router, start_service, run_replay: Callable[..., str], short_log: Path
+    deployment, start_router, start_rig_services, run_replay: Callable[..., str], short_log: Path
 ) -> None:
     """The rig box under mtls-acl.json5, each service with its role's client file: a replay
     with a valid certificate of the wrong role feeds nobody; the acquisition's is processed."""
     start_router("mtls-acl.json5")
-    rig = str(rig_path("field-5200m"))
 
-    def role(name: str) -> tuple[str, str]:
-        return "--config", str(deployment.file(f"client-{name}.json5"))
+    def role(name: str) -> list[str]:
+        return ["--config", str(deployment.file(f"client-{name}.json5"))]
 
-    # started together, waited for together: each takes a second or two to import
-    twin = start_service(
-        "run", "--rig", rig, "--model", str(model_path("field-model1")), "--rig-id", RIG,
-        *role("twin"),
-    )  # fmt: skip
-    alerts = start_service("alerts", "--rig-id", RIG, "--rig", rig, *role("alerts"))
-    recorder = start_service(
-        "record", "--rig-id", RIG, "--out", str(deployment.out / "rec"), *role("recorder")
-    )
+    rig_services = start_rig_services(RIG, role)
+    twin, alerts, recorder = rig_services.twin, rig_services.alerts, rig_services.recorder
     # joined through the file's endpoint (no fallback to an embedded router)
     twin.wait_for("zenoh client config .*: ready")
-    alerts.wait_for("ready")
-    recorder.wait_for("writing")
     health: list[dict] = []
     with zenoh.open(role_client(deployment, "viewer")) as watcher:
         bit_states = Inbox(watcher, BIT_STATE)
