@@ -37,10 +37,12 @@ SITE ?= site
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir $(SITE)
 
-# CI and `make test` leave out the extra-seed acceptance runs marked slow; `make test-all`
-# runs them too.
+# CI and `make test` leave out the extra-seed acceptance runs marked slow. `make test` runs
+# one pytest worker per core (pytest-xdist): many tests wait on subprocesses and sockets,
+# and every test's ports, files and services are its own. `make test-all` adds the slow runs,
+# the hour-long soak among them, one at a time: the soak measures the machine's capacity.
 test: system-deps lint docs
-	$(VENV)/bin/pytest -q -m "not slow" --durations=15
+	$(VENV)/bin/pytest -q -n auto -m "not slow" --durations=15
 
 test-all: system-deps lint docs
 	$(VENV)/bin/pytest -q

@@ -1,7 +1,8 @@
 """Shared fixtures: ``twin`` services as real subprocesses and a Zenoh router on a random
 free loopback port (multicast scouting off), all killed at teardown; the rig-side services
 and listening clients that keep every sample they get, for the fault tests (``fleet``); and
-the opt-in record of the figures an acceptance test measures (``record_result``)."""
+the opt-in record of the figures an acceptance test measures (``record_result``); one-shot
+``twin`` commands run to their end (``twin``, ``twin_any``)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,16 +25,9 @@ import pytest
 import zenoh
 
 from replay.topics import decode_seq, key
-from replay.zenoh_io import ZenohSettings, open_session
+from replay.zenoh_io import ZenohSettings, free_endpoint, open_session
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class Service:
@@ -109,6 +103,42 @@ class Service:
         self._reader.join(timeout=5)
 
 
+def run_twin(
+    *args: str, timeout_s: float = 600.0, env: Mapping[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """``python -m twin ARGS`` run to its end, stdin closed, its output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", "twin", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+        stdin=subprocess.DEVNULL,
+        env=None if env is None else dict(env),
+    )
+
+
+@pytest.fixture(scope="session")
+def twin_any() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """``twin_any(*args, timeout_s=600, env=None)``: run the command, whatever its exit code."""
+    return run_twin
+
+
+@pytest.fixture(scope="session")
+def twin() -> Callable[..., subprocess.CompletedProcess[str]]:
+    """``twin(*args, timeout_s=600, env=None)``: run the command, assert it succeeded, return
+    the process."""
+
+    def call(
+        *args: str, timeout_s: float = 600.0, env: Mapping[str, str] | None = None
+    ) -> subprocess.CompletedProcess[str]:
+        proc = run_twin(*args, timeout_s=timeout_s, env=env)
+        assert proc.returncode == 0, f"twin {' '.join(args)}:\n{proc.stdout}\n{proc.stderr}"
+        return proc
+
+    return call
+
+
 @pytest.fixture
 def start_service() -> Iterator[Callable[..., Service]]:
     """Start ``twin`` subcommands; optionally wait for a ready line. All are killed after."""
@@ -129,7 +159,7 @@ def start_service() -> Iterator[Callable[..., Service]]:
 @pytest.fixture
 def zenoh_router(start_service: Callable[..., Service]) -> str:
     """Endpoint of a ``twin router`` listening on a free loopback port."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = free_endpoint()
     start_service("router", "--listen", endpoint, ready="listening on")
     return endpoint
 
@@ -137,7 +167,7 @@ def zenoh_router(start_service: Callable[..., Service]) -> str:
 @pytest.fixture
 def closed_endpoint() -> str:
     """A loopback endpoint nothing listens on."""
-    return f"tcp/127.0.0.1:{free_port()}"
+    return free_endpoint()
 
 
 def _run_replay(log: object, rig: str, endpoint: str, *extra: str, timeout_s: float = 60.0) -> str:

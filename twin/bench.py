@@ -386,10 +386,9 @@ def bench_alerts() -> dict[str, Any]:
     import tempfile
     from pathlib import Path
 
-    from replay.codec import Decoder
-    from replay.mcaplog import read_log
+    from replay.checked import open_checked
     from twin.alerts.node import NodeConfig, NodeState, step
-    from twin.alerts.offline import bit_radius_of, decoded, log_t0_ns, records
+    from twin.alerts.offline import bit_radius_of, log_t0_ns, merged_inputs, records
     from twin.alerts.scoring import class_accuracy, episodes, truth_index
     from twin.alerts.stickslip import StickSlipSettings
     from twin.generator import GenerateSettings, generate
@@ -399,9 +398,11 @@ def bench_alerts() -> dict[str, Any]:
         path = Path(tmp) / "alerts.mcap"
         effect = ("formation_change", {"t": t_change, "mu_scale": 1.25})
         generate(GenerateSettings("aberdeen-onoff", seed=1, effects=(effect,)), path)
-        log = read_log(path)
+        checked = open_checked(path)
+    log = checked.log
     t0 = log_t0_ns(log)
-    messages = list(decoded([log], Decoder(clock_ns=None)))
+    # the messages the command feeds the node: checked, in record-time order
+    messages = list(merged_inputs([checked]))
     state = NodeState(config=NodeConfig(bit_radius_m=bit_radius_of(log)))
     step_s: list[float] = []
     trigger_s: list[float] = []

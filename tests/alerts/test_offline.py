@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -170,16 +171,10 @@ def test_cli_prints_the_scorable_json_alerts_and_gaps(make_log: MakeLog) -> None
     assert "downhole: 12000 accepted" in done.stderr
 
 
-def test_bad_cli_input_is_a_clear_error(tmp_path: Path) -> None:
+def test_bad_cli_input_is_a_clear_error(tmp_path: Path, twin_any: Callable[..., Any]) -> None:
     bad = tmp_path / "map.json"
     bad.write_text("{")
-    done = subprocess.run(
-        [sys.executable, "-m", "twin", "alerts", "--offline", str(tmp_path / "none.mcap")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
-    )
+    done = twin_any("alerts", "--offline", str(tmp_path / "none.mcap"), timeout_s=60)
     assert done.returncode == 2 and "none.mcap: cannot read" in done.stderr
 
 

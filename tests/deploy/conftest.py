@@ -49,9 +49,14 @@ class Deployment:
     def endpoint(self, protocol: str = "tls") -> str:
         return f"{protocol}/127.0.0.1:{self.port}"
 
+    @staticmethod
+    def source(name: str) -> str:
+        """``name`` as shipped in ``deploy/zenoh``."""
+        return (ZENOH_DIR / name).read_text()
+
     def file(self, name: str, port: int | None = None) -> Path:
         """``name`` bound to the certificates and to ``port`` (default: the deployment's)."""
-        text = (ZENOH_DIR / name).read_text()
+        text = self.source(name)
         assert DEFAULT_PORT in text, f"{name} names no endpoint on {DEFAULT_PORT}"
         bound = (
             text.replace('"certs/', f'"{self.certs}/')

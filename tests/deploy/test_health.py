@@ -20,9 +20,7 @@ import zenoh
 
 from replay.mcaplog import read_log
 from replay.player import REPLAY_SERVICE
-from replay.zenoh_io import service_settings
-from tests.conftest import free_port
-from tests.deploy.conftest import ZENOH_DIR, Deployment
+from replay.zenoh_io import free_endpoint, service_settings
 from twin.generator import GenerateSettings, generate
 from twin.status.observer import Observer, alive_services
 
@@ -38,7 +36,7 @@ def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def userpass_file(deployment: Deployment, role: str) -> Path:
+def userpass_file(deployment: Any, role: str) -> Path:
     """``client-userpass.json5`` logged in as ``role`` (the file's user is the viewer)."""
     text = deployment.file("client-userpass.json5").read_text()
     assert 'user: "viewer", password: "test-only-viewer-pw"' in text
@@ -52,14 +50,14 @@ def userpass_file(deployment: Deployment, role: str) -> Path:
     return path
 
 
-def shore_file(deployment: Deployment, rig_port: int) -> tuple[Path, int]:
+def shore_file(deployment: Any, rig_port: int) -> tuple[Path, int]:
     """``shore-router.json5`` listening on a free loopback port and dialling the rig router
     at ``rig_port`` instead of the example rig hosts."""
-    text = (ZENOH_DIR / "shore-router.json5").read_text()
+    text = deployment.source("shore-router.json5")
     listen = "tls/0.0.0.0:7447"
     rigs = '"tls/rig-a.example.net:7447", "tls/rig-b.example.net:7447"'
     assert listen in text and rigs in text, "shore-router.json5 changed its endpoints"
-    port = free_port()
+    port = int(free_endpoint().rsplit(":", 1)[1])
     path = deployment.out / "shore-router.json5"
     path.write_text(
         text.replace(listen, f"tls/127.0.0.1:{port}")
@@ -69,7 +67,7 @@ def shore_file(deployment: Deployment, rig_port: int) -> tuple[Path, int]:
     return path, port
 
 
-def role_files(deployment: Deployment, name: str) -> Callable[[str], list[str]]:
+def role_files(deployment: Any, name: str) -> Callable[[str], list[str]]:
     """The client options of a role under router file ``name``."""
     if name in ("mtls-acl.json5", "mtls.json5"):
         return lambda role: ["--config", str(deployment.file(f"client-{role}.json5"))]
@@ -113,7 +111,7 @@ ROUTER_FILES = [
 @pytest.mark.parametrize("router_file", ROUTER_FILES)
 def test_every_roles_health_reaches_twin_status(
     router_file: str,
-    deployment: Deployment,
+    deployment: Any,
     start_router: Callable[[str], Any],
     start_service: Callable[..., Any],
     start_rig_services: Callable[..., Any],

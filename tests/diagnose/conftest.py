@@ -1,10 +1,8 @@
 """Logs for the diagnosis tests, generated once per session with the real ``twin generate``
-(hidden effects in the truth model), and the ``twin`` command as a subprocess."""
+(hidden effects in the truth model)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -12,30 +10,6 @@ from typing import Any
 import pytest
 
 DURATION_S = 30.0
-
-
-def run_twin(*args: str, timeout_s: float = 600.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "twin", *args], capture_output=True, text=True, timeout=timeout_s
-    )
-
-
-@pytest.fixture(scope="session")
-def twin_any() -> Callable[..., subprocess.CompletedProcess[str]]:
-    """``twin_any(*args)``: run the command, whatever its exit code."""
-    return run_twin
-
-
-@pytest.fixture(scope="session")
-def twin() -> Callable[..., subprocess.CompletedProcess[str]]:
-    """``twin(*args)``: run the command, assert it succeeded, return the process."""
-
-    def call(*args: str, timeout_s: float = 600.0) -> subprocess.CompletedProcess[str]:
-        proc = run_twin(*args, timeout_s=timeout_s)
-        assert proc.returncode == 0, f"twin {' '.join(args)}:\n{proc.stdout}\n{proc.stderr}"
-        return proc
-
-    return call
 
 
 @pytest.fixture(scope="session")

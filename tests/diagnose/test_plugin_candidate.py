@@ -33,15 +33,7 @@ def env(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(root / "site")}
 
 
-def twin(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
-    proc = subprocess.run(
-        [sys.executable, "-m", "twin", *args], capture_output=True, text=True, env=env, timeout=900
-    )
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return proc
-
-
-def test_plugin_effect_is_a_candidate_and_is_found(env, tmp_path) -> None:
+def test_plugin_effect_is_a_candidate_and_is_found(env, tmp_path, twin) -> None:
     code = (
         "import json\nfrom twin.data import model_path\nfrom twin.physics.model import "
         "load_model\nfrom twin.diagnose.suggest import candidates\n"
@@ -60,7 +52,6 @@ def test_plugin_effect_is_a_candidate_and_is_found(env, tmp_path) -> None:
     assert "bit_viscous" in names and "stribeck" in names
     log = tmp_path / "log.mcap"
     twin(
-        env,
         "generate",
         "field",
         "--duration",
@@ -71,10 +62,11 @@ def test_plugin_effect_is_a_candidate_and_is_found(env, tmp_path) -> None:
         f"bit_viscous:c_b_nms_rad={C_B}",
         "--out",
         str(log),
+        env=env,
+        timeout_s=900,
     )
     out = tmp_path / "diag"
     twin(
-        env,
         "diagnose",
         str(log),
         "--model",
@@ -83,6 +75,8 @@ def test_plugin_effect_is_a_candidate_and_is_found(env, tmp_path) -> None:
         str(out),
         "--effects",
         "bit_viscous,stribeck,mud_damping",
+        env=env,
+        timeout_s=900,
     )
     d = json.loads((out / "diagnosis.json").read_text())
     best = d["suggestions"][0]

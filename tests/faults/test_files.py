@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import struct
 import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -89,20 +88,12 @@ FAULTS: dict[str, Callable[[bytes], bytes]] = {
 }
 
 
-def _twin(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "twin", *args],
-        capture_output=True,
-        text=True,
-        timeout=TIMEOUT_S,
-        check=False,
-    )
-
-
-def _commands(path: Path) -> tuple[subprocess.CompletedProcess[str], ...]:
+def _commands(
+    twin_any: Callable[..., subprocess.CompletedProcess[str]], path: Path
+) -> tuple[subprocess.CompletedProcess[str], ...]:
     model = str(model_path("field-model1"))
-    est = _twin("estimate", str(path), "--model", model, "--score")
-    alerts = _twin("alerts", "--offline", str(path), "--json")
+    est = twin_any("estimate", str(path), "--model", model, "--score", timeout_s=TIMEOUT_S)
+    alerts = twin_any("alerts", "--offline", str(path), "--json", timeout_s=TIMEOUT_S)
     for done in (est, alerts):
         assert "Traceback" not in done.stderr, done.stderr
     return est, alerts
@@ -110,7 +101,7 @@ def _commands(path: Path) -> tuple[subprocess.CompletedProcess[str], ...]:
 
 @pytest.mark.parametrize("fault", list(FAULTS))
 def test_damaged_file(
-    fault: str, chunked: Path, tmp_path: Path, fault_row: Callable[..., None]
+    fault: str, chunked: Path, tmp_path: Path, fault_row: Callable[..., None], twin_any
 ) -> None:
     clean = read_log(chunked)
     bad = tmp_path / "bad.mcap"
@@ -123,7 +114,7 @@ def test_damaged_file(
     if fault == "chunk header":  # the chunk itself, with its times; the footer still read
         assert log.complete and "chunk header overwritten" in log.report()
         assert log.damage[0].t_start_ns is not None and sum(log.lost().values()) == lost > 0
-    est, alerts = _commands(bad)
+    est, alerts = _commands(twin_any, bad)
     assert est.returncode == 0 and alerts.returncode == 0, est.stderr + alerts.stderr
     score, listed = json.loads(est.stdout), json.loads(alerts.stdout)
     for doc, done in ((score, est), (listed, alerts)):
@@ -143,12 +134,12 @@ def test_damaged_file(
     )
 
 
-def test_bad_magic_is_a_clear_error(chunked: Path, tmp_path: Path, fault_row) -> None:  # type: ignore[no-untyped-def]
+def test_bad_magic_is_a_clear_error(chunked: Path, tmp_path: Path, fault_row, twin_any) -> None:  # type: ignore[no-untyped-def]
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(_garbage(chunked.read_bytes(), 0, 8))
     with pytest.raises(LogError, match="not an MCAP file"):
         read_log(bad)
-    est, alerts = _commands(bad)
+    est, alerts = _commands(twin_any, bad)
     assert est.returncode != 0 and alerts.returncode != 0
     assert "not an MCAP file" in est.stderr and "not an MCAP file" in alerts.stderr
     fault_row(
@@ -159,13 +150,15 @@ def test_bad_magic_is_a_clear_error(chunked: Path, tmp_path: Path, fault_row) ->
     )
 
 
-def test_damaged_metadata_loses_the_rig_record(chunked: Path, tmp_path: Path, fault_row) -> None:  # type: ignore[no-untyped-def]
+def test_damaged_metadata_loses_the_rig_record(
+    chunked: Path, tmp_path: Path, fault_row, twin_any
+) -> None:  # type: ignore[no-untyped-def]
     buf = chunked.read_bytes()
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(_garbage(buf, _at(buf, Opcode.METADATA, 0) + 9 + 4, 20))
     log = read_log(bad)
     assert "rig" not in log.metadata and any("METADATA" in d.what for d in log.damage)
-    est, alerts = _commands(bad)
+    est, alerts = _commands(twin_any, bad)
     assert est.returncode != 0 and "no rig record" in est.stderr  # nothing to build on
     assert "METADATA" in est.stderr
     assert alerts.returncode == 0 and json.loads(alerts.stdout)["damage"]["problems"]
@@ -178,7 +171,7 @@ def test_damaged_metadata_loses_the_rig_record(chunked: Path, tmp_path: Path, fa
 
 
 def test_invalid_and_future_messages_are_refused(
-    chunked: Path, tmp_path: Path, fault_row: Callable[..., None]
+    chunked: Path, tmp_path: Path, fault_row: Callable[..., None], twin_any
 ) -> None:
     bad = tmp_path / "bad.mcap"
     _bad_messages(chunked, bad)
@@ -186,7 +179,7 @@ def test_invalid_and_future_messages_are_refused(
     assert checked.refused() == {"surface": {"malformed": 1, OUTLIER_TIME: 1}}
     span = checked.readable_s()
     assert span is not None and span[1] < 10.0  # the outlier gives the log no span
-    est, alerts = _commands(bad)
+    est, alerts = _commands(twin_any, bad)
     assert est.returncode == 0 and alerts.returncode == 0, est.stderr + alerts.stderr
     for done in (est, alerts):
         assert json.loads(done.stdout)["damage"]["refused"] == checked.refused()
@@ -199,8 +192,8 @@ def test_invalid_and_future_messages_are_refused(
     )
 
 
-def test_clean_file_has_an_empty_damage_entry(chunked: Path) -> None:
-    est, alerts = _commands(chunked)
+def test_clean_file_has_an_empty_damage_entry(chunked: Path, twin_any) -> None:
+    est, alerts = _commands(twin_any, chunked)
     assert est.returncode == 0 and alerts.returncode == 0
     assert json.loads(est.stdout)["damage"] == {} == json.loads(alerts.stdout)["damage"]
     assert "readable data" not in est.stderr + alerts.stderr

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -41,22 +40,11 @@ def _rewritten(
     return out
 
 
-def _twin(*args: str) -> subprocess.CompletedProcess[str]:
-    done = subprocess.run(
-        [sys.executable, "-m", "twin", *args],
-        capture_output=True,
-        text=True,
-        timeout=OFFLINE_TIMEOUT_S,
-        check=False,
-    )
-    assert done.returncode == 0, done.stdout + done.stderr
-    return done
-
-
 def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     outage_log: Path,
     tmp_path: Path,
     fault_row: Callable[..., None],
+    twin: Callable[..., subprocess.CompletedProcess[str]],
 ) -> None:
     # the last 8 s of the log come GAP_AT_S later (as a far-off extra stretch of rows)
     gap_log = _rewritten(
@@ -67,7 +55,16 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     )
     est_out = tmp_path / "est.mcap"
     model = str(model_path("field-model1"))
-    done = _twin("estimate", str(gap_log), "--model", model, "--score", "--out", str(est_out))
+    done = twin(
+        "estimate",
+        str(gap_log),
+        "--model",
+        model,
+        "--score",
+        "--out",
+        str(est_out),
+        timeout_s=OFFLINE_TIMEOUT_S,
+    )
     scores = json.loads(done.stdout)
     assert scores["gaps"] == 1
     span = scores["gap_spans"][0]
@@ -82,7 +79,7 @@ def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     ]
     assert len(after) > 300  # the estimates resume after the gap (50 Hz for 8 s)
 
-    alerts = _twin("alerts", "--offline", str(gap_log), "--json")
+    alerts = twin("alerts", "--offline", str(gap_log), "--json", timeout_s=OFFLINE_TIMEOUT_S)
     doc = json.loads(alerts.stdout)
     assert doc["gaps"] == 1 and doc["gap_spans"][0]["to_s"] > GAP_AT_S - 1.0
     assert "gap: no data" in alerts.stderr

@@ -4,11 +4,10 @@ unit. Each row records the exit code, the first line of the message and what was
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -197,18 +196,12 @@ def _written(out: Path) -> str:
 
 @pytest.mark.parametrize("case", CASES, ids=[c.fault for c in CASES])
 def test_bad_input_is_refused_or_reported(
-    case: Case, tmp_path: Path, fault_row: Callable[..., None]
+    case: Case, tmp_path: Path, fault_row: Callable[..., None], twin_any: Callable[..., Any]
 ) -> None:
     for name, text in case.files.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
     args = [a.format(d=tmp_path) for a in case.args]
-    done = subprocess.run(
-        [sys.executable, "-m", "twin", *args],
-        capture_output=True,
-        text=True,
-        timeout=TIMEOUT_S,
-        check=False,
-    )
+    done = twin_any(*args, timeout_s=TIMEOUT_S)
     output = done.stdout + done.stderr
     assert "Traceback" not in output, output
     assert done.returncode == case.code, output

@@ -5,8 +5,6 @@ and a clear failure when no router answers."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,16 +16,6 @@ from twin.generator import GenerateSettings, generate
 
 Service = Any  # tests/conftest.py's Service
 RIG = "statusrig"
-
-
-def _status(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "twin", "status", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        check=False,
-    )
 
 
 @pytest.fixture(scope="module")
@@ -63,10 +51,10 @@ def running_rig(
 
 
 def test_status_lists_the_services_with_rates_filter_and_last_alert(
-    running_rig: tuple[str, dict[str, Service]],
+    running_rig: tuple[str, dict[str, Service]], twin_any: Callable[..., Any]
 ) -> None:
     endpoint, _ = running_rig
-    done = _status("--connect", endpoint, "--rig-id", RIG, "--wait", "3.5", "--json")
+    done = twin_any("status", "--connect", endpoint, "--rig-id", RIG, "--wait", "3.5", "--json")
     assert done.returncode == 0, done.stdout + done.stderr
     (rig,) = json.loads(done.stdout)
     assert rig["rig_id"] == RIG
@@ -84,7 +72,7 @@ def test_status_lists_the_services_with_rates_filter_and_last_alert(
     assert rig["last_alert"]["kind"] == "stick_slip"
     assert rig["measured_bit_rpm"] is not None
 
-    text = _status("--connect", endpoint, "--wait", "3.5")  # every rig, as a table
+    text = twin_any("status", "--connect", endpoint, "--wait", "3.5")  # every rig, as a table
     assert text.returncode == 0, text.stdout + text.stderr
     assert f"rig {RIG}" in text.stdout
     lines = {line.split()[0]: line for line in text.stdout.splitlines() if line.startswith("  ")}
@@ -94,8 +82,10 @@ def test_status_lists_the_services_with_rates_filter_and_last_alert(
     assert "NIS mean" in text.stdout
 
 
-def test_status_without_a_router_fails_clearly(closed_endpoint: str) -> None:
-    done = _status("--connect", closed_endpoint, "--wait", "0")
+def test_status_without_a_router_fails_clearly(
+    closed_endpoint: str, twin_any: Callable[..., Any]
+) -> None:
+    done = twin_any("status", "--connect", closed_endpoint, "--wait", "0")
     assert done.returncode != 0
     assert "no Zenoh router answers" in done.stderr and closed_endpoint in done.stderr
     assert done.stdout == ""

@@ -25,7 +25,7 @@ from typing import Any
 
 from replay import LogError
 from replay.checked import CheckedLog, open_checked
-from replay.codec import Decoder, Message, format_counts
+from replay.codec import Message, format_counts
 from replay.mcaplog import Log
 from replay.scenario import scenario_of
 from replay.topics import BIT_STATE, DOWNHOLE, META_RIG, SURFACE
@@ -33,7 +33,7 @@ from twin.alerts import AlertError
 from twin.alerts.node import FORMATION_CHANGE, NodeConfig, NodeState, step
 from twin.alerts.stickslip import CLASSES
 from twin.errors import EXPECTED_ERRORS
-from twin.gaps import ClockStepDecoder, Gap, gap_bound_s
+from twin.gaps import Gap
 from twin.rig import parse_rig
 
 INPUTS = (SURFACE.name, DOWNHOLE.name, BIT_STATE.name)
@@ -86,19 +86,14 @@ def bit_radius_of(log: Log) -> float | None:
         raise AlertError(f"{log.path}: unusable rig record: {err}") from err
 
 
-def decoded(logs: list[Log], decoder: Decoder) -> Iterator[Message]:
-    """The node's input messages of ``logs`` merged in sample-time order, validated (the
-    rejects are counted by ``decoder``)."""
+def merged_inputs(checked: list[CheckedLog]) -> Iterator[Message]:
+    """The node's accepted input messages of ``checked`` merged in record-time order."""
     streams = [
-        [(m.log_time_ns, i, m.topic, m.data) for m in log.in_time_order() if m.topic in INPUTS]
-        for i, log in enumerate(logs)
+        [(e.record.log_time_ns, i, e.msg) for e in c.of_topic(*INPUTS)]
+        for i, c in enumerate(checked)
     ]
-    # the node's own bound is the measured period's; the floor serves before one is known
-    steps = ClockStepDecoder(decoder, gap_bound_s(None))
-    for _, _, topic, data in heapq.merge(*streams):
-        msg = steps.decode(topic, data)
-        if isinstance(msg, Message):
-            yield msg
+    for _, _, msg in heapq.merge(*streams, key=lambda v: v[:2]):
+        yield msg
 
 
 def run_offline(
@@ -122,11 +117,7 @@ def run_offline(
     state = NodeState(config=config)
     alerts: list[dict[str, Any]] = []
     gaps: list[Gap] = []
-    streams = [
-        [(e.record.log_time_ns, i, e.msg) for e in c.of_topic(*INPUTS)]
-        for i, c in enumerate(checked)
-    ]
-    for _, _, msg in heapq.merge(*streams, key=lambda v: v[:2]):
+    for msg in merged_inputs(checked):
         before = state.gap_count
         state, out = step(state, msg)
         alerts.extend(out)
