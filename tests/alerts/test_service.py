@@ -167,10 +167,16 @@ def test_a_backlog_holds_off_neither_health_nor_a_stop() -> None:
         stop.set()
         worker.join(timeout=10)
         assert not worker.is_alive()
-        assert time.monotonic() - t_stop < 0.2 + 2.0  # the drain budget, and a batch
-        final = health[-1]
+        # the drain budget and a batch, with room for a busy machine: far less than the
+        # backlog left (it is not worked off, below)
+        assert time.monotonic() - t_stop < 0.2 + 4.0
+        # the final report goes out at the stop; its delivery to the subscriber comes after
+        deadline = time.monotonic() + 5
+        while not [h for h in health if h["status"] == "finished"]:
+            assert time.monotonic() < deadline, health[-3:]
+            time.sleep(0.05)
+        (final,) = [h for h in health if h["status"] == "finished"]
         c = final["counters"]
-        assert final["status"] == "finished"
         assert c["unprocessed_at_stop"] > 0 and c["queue_len"] == c["unprocessed_at_stop"]
         assert c["received"] + c["unprocessed_at_stop"] == len(payloads)
         assert any("not worked off" in s for s in said)

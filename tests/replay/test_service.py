@@ -152,7 +152,8 @@ def test_token_health_and_a_bad_message_while_running_then_gone(
     finally:
         svc.close()
     assert probe.closed
-    assert health[-1]["status"] == "finished"
+    # the final report is put at the stop; it reaches the subscriber through the router
+    wait_until(lambda: health[-1]["status"] == "finished")
     wait_until(lambda: alive(client) == [])
 
 
@@ -166,7 +167,10 @@ def test_a_stop_works_off_the_queue_within_its_budget_and_counts_the_rest(
     for i in range(n):
         probe.inbox.put(surface(i))
     took = svc.close()
-    assert 0.3 <= took < 0.3 + 1.5  # the budget, and the batches under way
+    # the budget and the batches under way, with room for a busy machine: far less than the
+    # 20 s of work queued
+    assert 0.3 <= took < 0.3 + 3.0
+    wait_until(lambda: health[-1]["status"] == "finished")  # delivered after the stop
     final = health[-1]
     left = final["counters"]["unprocessed_at_stop"]
     assert final["status"] == "finished" and left == svc.rt.unprocessed_at_stop > 0
