@@ -37,8 +37,9 @@ def field(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _score(path: Path, model: object = MODEL, **cfg: object) -> tuple[dict, object]:
     log = read_log(path)
-    run = run_log(log, model, config_for_log(log, FilterConfig(**cfg)))  # type: ignore[arg-type]
-    return score(run, log), run
+    config = config_for_log(log, FilterConfig(**cfg))  # type: ignore[arg-type]
+    run = run_log(log, model, config)  # type: ignore[arg-type]
+    return score(run, log, config), run
 
 
 def _seeds(ci: int) -> list[object]:

@@ -9,7 +9,9 @@ onto it with the configured offset and drift).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
+
+import numpy as np
 
 from replay.channels import SETPOINT, from_clock, modelled, top_speed_reference_rpm
 from replay.codec import Message
@@ -17,6 +19,8 @@ from replay.units import RAD_S_PER_RPM
 from twin.estimate.config import FilterConfig
 from twin.estimate.process import ProcessModel
 from twin.sim.linear import KINEMATIC
+
+T = TypeVar("T", float, np.ndarray)
 
 SURFACE = "surface"
 DOWNHOLE = "downhole"
@@ -41,6 +45,15 @@ class Sample(NamedTuple):
     wob_n: float | None
 
 
+def surface_clock_s(stream: str, t_ns: T, t0_ns: int, config: FilterConfig) -> T:
+    """A stamp of ``stream`` (ns, its own clock) as seconds since ``t0_ns`` on the surface
+    clock: the downhole tool's runs ahead by the configured offset and drift."""
+    t = (t_ns - t0_ns) / 1e9
+    if stream == DOWNHOLE:
+        t = from_clock(t, config.downhole_clock_offset_s, config.downhole_clock_drift_ppm)
+    return t
+
+
 def sample(msg: Message, t0_ns: int, config: FilterConfig, process: ProcessModel) -> Sample | None:
     """A message as the filter of ``process`` sees it, or None for a stream it does not
     use."""
@@ -49,10 +62,7 @@ def sample(msg: Message, t0_ns: int, config: FilterConfig, process: ProcessModel
         return None
     if stream not in MEASURED:
         return None
-    t = (msg.t_ns - t0_ns) / 1e9
-    if stream == DOWNHOLE:
-        c = config
-        t = from_clock(t, c.downhole_clock_offset_s, c.downhole_clock_drift_ppm)
+    t = surface_clock_s(stream, msg.t_ns, t0_ns, config)
     values = {}
     for fname, channel, factor in MEASURED[stream]:
         v = msg.get(fname)

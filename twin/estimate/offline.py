@@ -1,5 +1,7 @@
 """``twin estimate`` over an MCAP log: the same estimator as the live service, fed in log
-order (the order a replay publishes), with an optional score against ``truth``.
+order (the order a replay publishes), with an optional score against a reference: the
+log's ``truth`` topic (a generated log) or, for a surface-only run of a measured log, the
+withheld downhole stream. Every score comes with the naive baselines on the same samples.
 
 The log's ``scenario`` record, when present, documents its acquisition; the filter takes
 from it what a deployment knows of its sensors: the noise of each channel (and encoder
@@ -16,7 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from replay.channels import modelled, top_speed_reference_rpm
+from replay.channels import (
+    BIT_SPEED,
+    DOWNHOLE_TORQUE,
+    TOP_SPEED,
+    modelled,
+    top_speed_reference_rpm,
+)
 from replay.checked import CheckedLog, check_log, open_checked
 from replay.mcaplog import Log, LogWriter
 from replay.scenario import ScenarioSettings, scenario_of
@@ -24,6 +32,7 @@ from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFA
 from twin.estimate import EstimationError
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator
+from twin.estimate.intake import surface_clock_s
 from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
 from twin.estimate.output import BitEstimate
 from twin.estimate.smoother import SmoothedEstimate
@@ -128,6 +137,10 @@ def run_log(
     estimates += step.estimates
     smoothed += step.smoothed
     gaps += step.gaps
+    if not estimates:
+        raise EstimationError(
+            f"{checked.path}: no estimate: {no_estimate_reason(est.counters, config)}"
+        )
     resolved = est.filter.resolves(est.state)
     if out is not None:
         _write(out, checked, est, estimates, smoothed, resolved)
@@ -182,14 +195,69 @@ def _write(
 # ----------------------------------------------------------------------- scoring
 
 
-def _truth(log: CheckedLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+TRUTH_REFERENCE = "truth"
+DOWNHOLE_REFERENCE = "downhole (withheld)"
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the estimates are scored against, on the surface clock: bit speed (rpm) and
+    torque on bit (N·m, NaN where not measured) at ``t_ns``."""
+
+    name: str
+    t_ns: np.ndarray
+    bit_rpm: np.ndarray
+    tob_nm: np.ndarray
+
+    def covers(self, t_ns: np.ndarray) -> np.ndarray:
+        """Where the reference has data: between two of its samples at most
+        ``REFERENCE_GAP`` median intervals apart (a downhole outage is not interpolated)."""
+        if self.t_ns.size < 2:
+            return np.zeros(t_ns.shape, dtype=bool)
+        steps = np.diff(self.t_ns)
+        i = np.searchsorted(self.t_ns, t_ns)
+        inside = (i > 0) & (i < self.t_ns.size)
+        ok = np.zeros(t_ns.shape, dtype=bool)
+        ok[inside] = steps[i[inside] - 1] <= REFERENCE_GAP * np.median(steps)
+        return ok
+
+
+REFERENCE_GAP = 3.0
+
+
+def reference(log: CheckedLog, config: FilterConfig, t0_ns: int) -> Reference:
+    """The log's ``truth`` topic; else, when the run withholds the downhole stream, that
+    stream (bit speed and downhole torque, its clock mapped to the surface's as the filter
+    maps it from its start ``t0_ns``); else an error that says which reference is missing."""
     rows = [e.msg for e in log.of_topic(TRUTH.name)]
-    if not rows:
-        raise EstimationError(f"{log.path}: no truth topic to score against")
-    t = np.array([r["t_ns"] for r in rows], dtype=np.int64)
-    bit = np.array([r["bit_rpm"] for r in rows], dtype=float)
-    tob = np.array([np.nan if r["tob_nm"] is None else r["tob_nm"] for r in rows], dtype=float)
-    return t, bit, tob
+    if rows:
+        t = np.array([r["t_ns"] for r in rows], dtype=np.int64)
+        bit = np.array([r["bit_rpm"] for r in rows], dtype=float)
+        tob = [math.nan if r["tob_nm"] is None else r["tob_nm"] for r in rows]
+        return Reference(TRUTH_REFERENCE, t, bit, np.array(tob, dtype=float))
+    downhole = [
+        e.msg for e in log.of_topic(DOWNHOLE.name) if e.msg.get(BIT_SPEED.field) is not None
+    ]
+    if not downhole:
+        raise EstimationError(
+            f"{log.path}: nothing to score against: no {TRUTH.name} topic and no downhole "
+            f"{BIT_SPEED.field}"
+        )
+    if config.use_downhole:
+        raise EstimationError(
+            f"{log.path}: no {TRUTH.name} topic to score against; the downhole stream is a "
+            "reference only for a run that does not see it: give --no-downhole to score the "
+            "surface-only estimate against it"
+        )
+    t_own = np.array([m.t_ns for m in downhole], dtype=np.int64)
+    t_s = surface_clock_s(DOWNHOLE.name, t_own, t0_ns, config)
+    torque = [m.get(DOWNHOLE_TORQUE.field) for m in downhole]
+    return Reference(
+        DOWNHOLE_REFERENCE,
+        t0_ns + np.round(t_s * 1e9).astype(np.int64),
+        np.array([m[BIT_SPEED.field] for m in downhole], dtype=float),
+        np.array([math.nan if v is None else v for v in torque], dtype=float),
+    )
 
 
 def _srpm(log: CheckedLog) -> float:
@@ -199,28 +267,35 @@ def _srpm(log: CheckedLog) -> float:
     return float(np.mean(np.abs(tail))) if tail.size else math.nan
 
 
+def _at(ref: Reference, t_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` (on ``ref``'s times) at ``t_ns``, linearly interpolated."""
+    return np.interp((t_ns - ref.t_ns[0]) / 1e9, (ref.t_ns - ref.t_ns[0]) / 1e9, values)
+
+
+def _rmse(err: np.ndarray, srpm: float) -> dict[str, float | int]:
+    out: dict[str, float | int] = {"n": int(err.size)}
+    if err.size:
+        rmse = float(np.sqrt(np.mean(err**2)))
+        out["bit_rpm_rmse"] = rmse
+        out["bit_rpm_rmse_pct_of_srpm"] = 100.0 * rmse / srpm
+    return out
+
+
 def _metrics(
     t_ns: np.ndarray,
     bit: np.ndarray,
     std: np.ndarray,
     tob: np.ndarray,
     tob_std: np.ndarray,
-    truth: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ref: Reference,
     srpm: float,
 ) -> dict[str, float | int]:
-    tt, tbit, ttob = truth
-    x = (tt - tt[0]) / 1e9
-    xe = (t_ns - tt[0]) / 1e9
-    ref = np.interp(xe, x, tbit)
-    ref_tob = np.interp(xe, x, ttob)
-    err = bit - ref
-    out: dict[str, float | int] = {"n": int(err.size)}
+    err = bit - _at(ref, t_ns, ref.bit_rpm)
+    out = _rmse(err, srpm)
     if not err.size:
         return out
-    rmse = float(np.sqrt(np.mean(err**2)))
-    out["bit_rpm_rmse"] = rmse
-    out["bit_rpm_rmse_pct_of_srpm"] = 100.0 * rmse / srpm
     out["coverage_2sigma"] = float(np.mean(np.abs(err) <= 2.0 * std))
+    ref_tob = _at(ref, t_ns, ref.tob_nm)
     ok = np.isfinite(ref_tob)
     if ok.any():
         e_tob = tob[ok] - ref_tob[ok]
@@ -229,15 +304,37 @@ def _metrics(
     return out
 
 
-def score(run: Run, log: Log | CheckedLog, skip_s: float = 10.0) -> dict[str, Any]:
-    """RMSE and 2-sigma coverage against ``truth``, overall and per mode, for the filter
-    (``realtime``) and the smoother (``smoothed``); the first ``skip_s`` are left out;
+def baselines(
+    log: CheckedLog, ref: Reference, t_ns: np.ndarray, srpm: float
+) -> dict[str, dict[str, float | int]]:
+    """The naive estimates of the bit speed at ``t_ns`` (the samples scored), against the
+    same reference: the measured top speed (``top_speed``, interpolated) and a constant,
+    the mean top speed past the start-up (``mean_top_speed``)."""
+    truth_at = _at(ref, t_ns, ref.bit_rpm)
+    out = {"mean_top_speed": _rmse(srpm - truth_at, srpm)}
+    surface = [e.msg for e in log.of_topic(SURFACE.name) if e.msg.get(TOP_SPEED.field) is not None]
+    if surface:
+        t = np.array([m.t_ns for m in surface], dtype=np.int64)
+        top = np.array([m[TOP_SPEED.field] for m in surface], dtype=float)
+        top_at = np.interp((t_ns - t[0]) / 1e9, (t - t[0]) / 1e9, top)
+        out["top_speed"] = _rmse(top_at - truth_at, srpm)
+    return out
+
+
+def score(
+    run: Run, log: Log | CheckedLog, config: FilterConfig, skip_s: float = 10.0
+) -> dict[str, Any]:
+    """RMSE and 2-sigma coverage against the ``reference`` (named in the result), overall
+    and per mode, for the filter (``realtime``) and the smoother (``smoothed``), and the
+    naive ``baselines`` on the filter's samples; the first ``skip_s`` are left out, and so
+    are the samples where the reference has no data (counted, ``*_without_reference``);
     ``damage`` is what the file lost (``replay.checked``, ``{}`` for a clean file)."""
     checked = _checked(log)
-    truth = _truth(checked)
+    ref = reference(checked, config, run.t0_ns)
     srpm = _srpm(checked)
-    start = truth[0][0] + int(skip_s * 1e9)
+    start = ref.t_ns[0] + int(skip_s * 1e9)
     result: dict[str, Any] = {
+        "reference": ref.name,
         "srpm": srpm,
         "skip_s": skip_s,
         "stick_slip_resolved": run.resolved,
@@ -248,14 +345,19 @@ def score(run: Run, log: Log | CheckedLog, skip_s: float = 10.0) -> dict[str, An
     }
     for label, items in (("realtime", run.estimates), ("smoothed", run.smoothed)):
         rows = [e for e in items if e.t_ns >= start]
+        covered = ref.covers(np.array([e.t_ns for e in rows], dtype=np.int64))
+        result[f"{label}_without_reference"] = int(covered.size - covered.sum())
+        rows = [e for e, ok in zip(rows, covered, strict=True) if ok]
         t = np.array([e.t_ns for e in rows], dtype=np.int64)
         cols = [np.array([getattr(e, f) for e in rows], dtype=float) for f in _FIELDS]
         modes = np.array([e.mode for e in rows])
-        block: dict[str, Any] = {"all": _metrics(t, *cols, truth, srpm)}
+        block: dict[str, Any] = {"all": _metrics(t, *cols, ref, srpm)}
         for mode in sorted(set(modes.tolist())):
             k = modes == mode
-            block[mode] = _metrics(t[k], *(c[k] for c in cols), truth, srpm)
+            block[mode] = _metrics(t[k], *(c[k] for c in cols), ref, srpm)
         result[label] = block
+        if label == "realtime":
+            result["baselines"] = baselines(checked, ref, t, srpm)
     return result
 
 
@@ -276,8 +378,26 @@ def estimate_file(
     checked = open_checked(path)
     for line in checked.report_lines():
         say(line)
-    if not checked.of_topic(SURFACE.name, DOWNHOLE.name):
-        raise EstimationError(f"{path}: no accepted surface or downhole message to estimate on")
+    if not checked.of_topic(SURFACE.name):
+        # the filter starts on a surface sample: a downhole stream alone gives nothing
+        raise EstimationError(f"{path}: no accepted {SURFACE.name} message to estimate on")
     cfg = config_for_log(checked.log, config or FilterConfig())
+    if with_score:
+        # a score that cannot be made fails before the filter runs
+        reference(checked, cfg, checked.of_topic(SURFACE.name)[0].msg.t_ns)
     run = run_log(checked, model, cfg, chain, out)
-    return run, score(run, checked) if with_score else None
+    return run, score(run, checked, cfg) if with_score else None
+
+
+def no_estimate_reason(counters: Mapping[str, int], config: FilterConfig) -> str:
+    """Why a run produced nothing, from its estimator's counters."""
+    missing = counters.get("no_wob", 0)
+    if missing:
+        streams = "surface and downhole streams" if config.use_downhole else "surface stream"
+        withheld = "" if config.use_downhole else " (it is not taken from a withheld stream)"
+        return (
+            f"no weight on bit in the {streams} ({missing} samples waited for one): give it "
+            f"with --wob N{withheld}"
+        )
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(counters.items()) if v) or "none"
+    return f"the filter never started (counters: {counts})"
