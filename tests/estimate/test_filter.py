@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -223,28 +221,13 @@ def test_wits_rate_stays_consistent_and_says_it_cannot_resolve(
     )
 
 
-def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path) -> None:
+def test_cli_estimate_scores_and_writes(field: Path, tmp_path: Path, twin) -> None:
     out = tmp_path / "est.mcap"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "twin",
-            "estimate",
-            str(field),
-            "--model",
-            str(model_path("field-model1")),
-            "--out",
-            str(out),
-            "--no-downhole",
-            "--score",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert proc.returncode == 0, proc.stderr
+    model = str(model_path("field-model1"))
+    proc = twin(
+        "estimate", str(field), "--model", model, "--out", str(out), "--no-downhole", "--score",
+        timeout_s=120,
+    )  # fmt: skip
     scores = json.loads(proc.stdout)
     for key in ("bit_rpm_rmse", "bit_rpm_rmse_pct_of_srpm", "tob_rmse", "coverage_2sigma"):
         assert key in scores["realtime"]["surface-only"]
