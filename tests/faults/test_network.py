@@ -4,17 +4,17 @@ replay to nobody. Each records its row through ``fault_row``."""
 
 from __future__ import annotations
 
-import json
 import re
 import signal
-import subprocess
-import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from replay.mcaplog import read_log
 from replay.topics import key
+from replay.zenoh_io import open_session, service_settings
+from twin.status.observer import SILENT_AFTER_S, Observer, ServiceStatus, alive_services
 
 RESUME_LIMIT_S = 10.0  # the router back: a replay's sample and an estimate again within
 DOWN_S = 2.0  # the router is away this long (from the kill to the new one's start)
@@ -122,29 +122,16 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
     )
 
 
-def _status(endpoint: str, rig: str) -> dict[str, Any]:
-    """``twin status --json`` of one rig, by service."""
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "twin",
-            "status",
-            "--connect",
-            endpoint,
-            "--rig-id",
-            rig,
-            "--wait",
-            "3",
-            "--json",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    )
-    rigs = json.loads(done.stdout)
-    return {s["service"]: s for r in rigs for s in r["services"]}
+def _watch(session: Any, rig: str) -> Callable[[], dict[str, ServiceStatus]]:
+    """What ``twin status`` would show of ``rig`` now, by service (its observer, watching
+    from this call on)."""
+    observer = Observer(session, rig)
+
+    def now() -> dict[str, ServiceStatus]:
+        rigs = observer.snapshot(alive_services(session, rig))
+        return {s.service: s for r in rigs for s in r.services}
+
+    return now
 
 
 def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
@@ -157,15 +144,21 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
     # at 1x the 24 s log outlasts the pause with room to spare, however long it takes
     replay = fleet.replay(outage_log, rig, zenoh_router, "1")
     lst.wait("estimates flowing", lambda: len(lst.items("bit_state")) >= 50, 30)
+    # the status observer watches from before the pause: a ``twin status`` started during it
+    # would spend the pause importing on a busy machine, and past the session's lease the
+    # router drops the paused twin's token
+    viewer = open_session(service_settings([zenoh_router]))
+    status_now = _watch(viewer, rig)
 
     twin.proc.send_signal(signal.SIGSTOP)
     paused = time.monotonic()
     try:
-        time.sleep(2.0)
-        during = _status(zenoh_router, rig).get("twin")
+        time.sleep(SILENT_AFTER_S + 1.5)
+        during = status_now().get("twin")
         time.sleep(max(0.0, PAUSE_S - (time.monotonic() - paused)))
     finally:
         twin.proc.send_signal(signal.SIGCONT)
+        viewer.close()
     resumed = time.monotonic()
     silent = [g for g in lst.items("twin") if paused + 1.5 < g.recv_s < resumed]
     assert not silent  # no health while paused: the age of the last one shows it
@@ -216,8 +209,8 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
         else "works off what its socket buffered"
     )
     assert twin.proc.poll() is None, twin.output
-    assert during is not None and during["alive"] and during["status"] == "silent", during
-    during_text = f"alive, status silent ({during['message']})"
+    assert during is not None and during.alive and during.status == "silent", during
+    during_text = f"alive, status silent ({during.message})"
     print(
         f"SIGSTOP {resumed - paused:.1f} s: twin status during it: {during_text}; estimates "
         f"{back_s:.2f} s after SIGCONT; estimated {estimated}, missed {missed}, dropped "
