@@ -28,6 +28,7 @@ from replay.topics import decode_seq, key
 from replay.zenoh_io import ZenohSettings, free_endpoint, open_session
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
+from twin.status.observer import Observer, ServiceStatus, alive_services
 
 
 class Service:
@@ -137,6 +138,23 @@ def twin() -> Callable[..., subprocess.CompletedProcess[str]]:
         return proc
 
     return call
+
+
+@pytest.fixture(scope="session")
+def watch_status() -> Callable[[zenoh.Session, str], Callable[[], dict[str, ServiceStatus]]]:
+    """``watch_status(session, rig_id)``: the observer ``twin status`` runs, watching from
+    this call on; calling the result gives what the command would show now, by service."""
+
+    def watch(session: zenoh.Session, rig_id: str) -> Callable[[], dict[str, ServiceStatus]]:
+        observer = Observer(session, rig_id)
+
+        def now() -> dict[str, ServiceStatus]:
+            rigs = observer.snapshot(alive_services(session, rig_id))
+            return {s.service: s for r in rigs for s in r.services}
+
+        return now
+
+    return watch
 
 
 @pytest.fixture

@@ -22,7 +22,6 @@ from replay.mcaplog import read_log
 from replay.player import REPLAY_SERVICE
 from replay.zenoh_io import free_endpoint, service_settings
 from twin.generator import GenerateSettings, generate
-from twin.status.observer import Observer, alive_services
 
 RIG = "health-rig"
 LIVE_SERVICES = ("twin", "alerts", "recorder")  # hold a liveliness token
@@ -87,17 +86,6 @@ def viewer_config(options: list[str]) -> zenoh.Config:
     return service_settings(connect, config_file).config()
 
 
-def watch(session: zenoh.Session) -> Callable[[], dict[str, Any]]:
-    observer = Observer(session, RIG)
-
-    def services() -> dict[str, Any]:
-        alive = alive_services(session, RIG)
-        rigs = observer.snapshot(alive)
-        return {s.service: s for r in rigs for s in r.services}
-
-    return services
-
-
 ROUTER_FILES = [
     "mtls-acl.json5",
     "mtls.json5",
@@ -115,6 +103,7 @@ def test_every_roles_health_reaches_twin_status(
     start_router: Callable[[str], Any],
     start_service: Callable[..., Any],
     start_rig_services: Callable[..., Any],
+    watch_status: Callable[..., Any],
     short_log: Path,
 ) -> None:
     if router_file == "shore-router.json5":
@@ -129,7 +118,7 @@ def test_every_roles_health_reaches_twin_status(
         viewer = options("viewer")
     start_rig_services(RIG, options)
     with zenoh.open(viewer_config(viewer)) as session:
-        services = watch(session)
+        services = watch_status(session, RIG)
         replay = start_service(
             "replay", str(short_log), "--rig-id", RIG, *options("acquisition"), "--rate", "10",
             "--no-progress", "--wait-subscriber", "10",

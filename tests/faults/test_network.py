@@ -7,14 +7,13 @@ from __future__ import annotations
 import re
 import signal
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from replay.mcaplog import read_log
 from replay.topics import key
 from replay.zenoh_io import open_session, service_settings
-from twin.status.observer import SILENT_AFTER_S, Observer, ServiceStatus, alive_services
+from twin.status.observer import SILENT_AFTER_S
 
 RESUME_LIMIT_S = 10.0  # the router back: a replay's sample and an estimate again within
 DOWN_S = 2.0  # the router is away this long (from the kill to the new one's start)
@@ -122,20 +121,8 @@ def test_router_kill_and_restart_during_a_replay_every_loss_is_counted(
     )
 
 
-def _watch(session: Any, rig: str) -> Callable[[], dict[str, ServiceStatus]]:
-    """What ``twin status`` would show of ``rig`` now, by service (its observer, watching
-    from this call on)."""
-    observer = Observer(session, rig)
-
-    def now() -> dict[str, ServiceStatus]:
-        rigs = observer.snapshot(alive_services(session, rig))
-        return {s.service: s for r in rigs for s in r.services}
-
-    return now
-
-
 def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
-    fleet, zenoh_router: str, outage_log: Path, fault_row
+    fleet, zenoh_router: str, outage_log: Path, fault_row, watch_status
 ) -> None:
     rig = "paused"
     n_surface = read_log(outage_log).counts()["surface"]
@@ -148,7 +135,7 @@ def test_twin_host_paused_for_10_s_catches_up_and_says_it_was_away(
     # would spend the pause importing on a busy machine, and past the session's lease the
     # router drops the paused twin's token
     viewer = open_session(service_settings([zenoh_router]))
-    status_now = _watch(viewer, rig)
+    status_now = watch_status(viewer, rig)
 
     twin.proc.send_signal(signal.SIGSTOP)
     paused = time.monotonic()

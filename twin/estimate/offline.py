@@ -267,9 +267,9 @@ def _srpm(log: CheckedLog) -> float:
     return float(np.mean(np.abs(tail))) if tail.size else math.nan
 
 
-def _at(ref: Reference, t_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """``values`` (on ``ref``'s times) at ``t_ns``, linearly interpolated."""
-    return np.interp((t_ns - ref.t_ns[0]) / 1e9, (ref.t_ns - ref.t_ns[0]) / 1e9, values)
+def _at(t_ns: np.ndarray, at_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` (sampled at ``at_ns``) at ``t_ns``, linearly interpolated."""
+    return np.interp((t_ns - at_ns[0]) / 1e9, (at_ns - at_ns[0]) / 1e9, values)
 
 
 def _rmse(err: np.ndarray, srpm: float) -> dict[str, float | int]:
@@ -290,12 +290,12 @@ def _metrics(
     ref: Reference,
     srpm: float,
 ) -> dict[str, float | int]:
-    err = bit - _at(ref, t_ns, ref.bit_rpm)
+    err = bit - _at(t_ns, ref.t_ns, ref.bit_rpm)
     out = _rmse(err, srpm)
     if not err.size:
         return out
     out["coverage_2sigma"] = float(np.mean(np.abs(err) <= 2.0 * std))
-    ref_tob = _at(ref, t_ns, ref.tob_nm)
+    ref_tob = _at(t_ns, ref.t_ns, ref.tob_nm)
     ok = np.isfinite(ref_tob)
     if ok.any():
         e_tob = tob[ok] - ref_tob[ok]
@@ -309,15 +309,15 @@ def baselines(
 ) -> dict[str, dict[str, float | int]]:
     """The naive estimates of the bit speed at ``t_ns`` (the samples scored), against the
     same reference: the measured top speed (``top_speed``, interpolated) and a constant,
-    the mean top speed past the start-up (``mean_top_speed``)."""
-    truth_at = _at(ref, t_ns, ref.bit_rpm)
+    ``srpm`` (``mean_top_speed``: the mean set point past the start-up, else the mean
+    measured top speed, ``_srpm``)."""
+    truth_at = _at(t_ns, ref.t_ns, ref.bit_rpm)
     out = {"mean_top_speed": _rmse(srpm - truth_at, srpm)}
     surface = [e.msg for e in log.of_topic(SURFACE.name) if e.msg.get(TOP_SPEED.field) is not None]
     if surface:
         t = np.array([m.t_ns for m in surface], dtype=np.int64)
         top = np.array([m[TOP_SPEED.field] for m in surface], dtype=float)
-        top_at = np.interp((t_ns - t[0]) / 1e9, (t - t[0]) / 1e9, top)
-        out["top_speed"] = _rmse(top_at - truth_at, srpm)
+        out["top_speed"] = _rmse(_at(t_ns, t, top) - truth_at, srpm)
     return out
 
 
