@@ -26,6 +26,7 @@ nav:
   - The twin: twin.md
   - Alerts: alerts.md
   - Diagnosis: diagnosis.md
+  - Foreign corpus: corpus.md
   - At the rig:
       - Running at the rig: running.md
       - Deployment and security: deployment.md

@@ -128,3 +128,22 @@ def test_replay_imports_in_a_fresh_interpreter_without_twin() -> None:
         "    importlib.import_module(m)\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, timeout=120)
+
+
+def test_the_wave_equation_generator_shares_no_physics_with_the_twin() -> None:
+    # Logs made to validate the twin must not come from its own code: the generator
+    # imports nothing of the twin but its error type (its corpus then imports the logs
+    # through the data plane's importer, as any foreign log).
+    generator = {
+        m: deps
+        for m, deps in _graph().items()
+        if m.startswith("twin.wavesim") and m != "twin.wavesim.corpus"
+    }
+    assert generator
+    shared = {
+        m: sorted(d for d in deps if d.startswith("twin.") and not d.startswith("twin.wavesim"))
+        for m, deps in generator.items()
+    }
+    assert {m: d for m, d in shared.items() if d and d != ["twin.errors"]} == {}
+    corpus = _graph()["twin.wavesim.corpus"]
+    assert not any(d.startswith(("twin.sim", "twin.physics", "twin.generator")) for d in corpus)

@@ -51,6 +51,10 @@ class GeneratorError(TwinError):
     """A generated log cannot be made as asked (bad settings, scenario, effect or channel)."""
 
 
+class WaveSimError(TwinError):
+    """The wave-equation generator cannot run or write as asked (bad rig, step, sensor)."""
+
+
 # What a command or a service reports as a clear error rather than a traceback: raised on
 # purpose by the twin or by the data plane it builds on.
 EXPECTED_ERRORS: tuple[type[Exception], ...] = (TwinError, ReplayError)

@@ -34,6 +34,7 @@ ACCEPTANCE = (
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
     "tests/diagnose/test_hidden_effects.py",
     "tests/faults",
+    "tests/wavesim",
 )
 RIG = "twin/data/rigs/field-5200m.yaml"
 MODELS = ("field-model1", "field-model2")
@@ -267,6 +268,15 @@ DIAGNOSE_NO_HIDDEN_EFFECT = rows_md(
         ("z against input noise", lambda r: f"{r['z_input']:.1f}"),
     ]
 )
+WAVESIM_CROSSCHECK = rows_md(
+    [
+        ("quantity", field("quantity")),
+        ("wave equation", lambda r: fmt(r["wave"])),
+        ("lumped chain", lambda r: fmt(r["lumped"])),
+        ("chain", field("lumped_setup")),
+        ("difference", lambda r: f"{100 * (r['wave'] / r['lumped'] - 1):+.2f} %"),
+    ]
+)
 FAULTS = rows_md(
     [
         ("fault", field("fault")),
@@ -291,6 +301,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "diagnose_hidden_effects": ("diagnose_hidden_effects", DIAGNOSE_HIDDEN_EFFECTS),
     "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
     "faults": ("faults", FAULTS),
+    "wavesim_crosscheck": ("wavesim_crosscheck", WAVESIM_CROSSCHECK),
 }
 
 

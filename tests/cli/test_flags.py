@@ -41,6 +41,7 @@ LOG = ["log.mcap", "--model", "m.yaml"]
         (["map", "rig.yaml", "--model", "m", "--out", "o", "--wob", "1:2:0"], "0 is outside"),
         (["map", "rig.yaml", "--model", "m", "--out", "o", "--wob", "1:2"], "expected START:STOP"),
         (["up", "--duration", "0"], "--duration: 0 is outside"),
+        (["corpus", "build", "d", "--duration", "0"], "--duration: 0 is outside"),
     ],
 )
 def test_an_out_of_range_flag_is_an_argparse_error_naming_value_and_range(

@@ -1,0 +1,191 @@
+"""The wave-equation solver: free vibration, steady torque, effects, and stick-slip against
+the lumped simulator where both describe the same string."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from twin.data import model_path, rig_path
+from twin.errors import WaveSimError
+from twin.physics.model import load_model
+from twin.rig import parse_rig
+from twin.sim.simulator import Drive
+from twin.sim.simulator import simulate as lumped_simulate
+from twin.wavesim.bit import (
+    FieldCurve,
+    Formation,
+    Hidden,
+    Lobes,
+    MudDrag,
+    WallFriction,
+    WeakeningFriction,
+)
+from twin.wavesim.solver import Run, Schedule, TopDrive, simulate
+from twin.wavesim.string import load_wave_string
+
+FIELD = rig_path("field-5200m")
+RPM = math.pi / 30.0
+
+
+def _coulomb(radius_m: float, mu: float = 0.5) -> WeakeningFriction:
+    return WeakeningFriction(radius_m, mu_s=mu, mu_c=mu, gamma_s_rad=0.0)
+
+
+def _late(run: Run, t0_s: float) -> np.ndarray:
+    return run.t_s >= t0_s
+
+
+def test_free_vibration_rings_at_the_exact_first_mode() -> None:
+    # Undamped, top held after a short push, no bit torque: the bit speed rings at the
+    # top-fixed modes of the exact wave equation, found here by a second route. The cells of
+    # 2 ms (6.6 m) move the section ends by up to half a cell: 0.2 % on the first mode
+    # (0.04 % at 1 ms).
+    s = load_wave_string(FIELD, damping_ratio=0.0)
+    push = Schedule((0.0, 0.5, 1.0), (0.0, 1.0, 0.0), (0.0, 0.0, 0.0))
+    dt = 2e-3
+    run = simulate(s, FieldCurve(), push, duration_s=200.0, dt_s=dt, drive=TopDrive(top="speed"))
+    x = run.bit_rad_s[_late(run, 2.0)]
+    spectrum = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(x.size), 16 * x.size))
+    freqs = np.fft.rfftfreq(16 * x.size, dt)
+    band = freqs < 0.3
+    peak = freqs[band][np.argmax(spectrum[band])]
+    assert peak == pytest.approx(s.frequencies_hz(1, top="fixed")[0], rel=4e-3)
+
+
+def test_steady_torque_is_the_bit_the_wall_and_the_mud() -> None:
+    s = load_wave_string(FIELD)
+    omega = 60 * RPM
+    hidden = Hidden(wall=WallFriction(1.0, 1000.0, 3000.0, 0.5), mud=MudDrag(0.02))
+    run = simulate(
+        s,
+        _coulomb(s.bit_radius_m),
+        Schedule((0.0, 20.0), (0.0, omega), (1e5, 1e5)),
+        duration_s=80.0,
+        dt_s=5e-3,
+        hidden=hidden,
+    )
+    late = _late(run, 60.0)
+    tob = 1e5 * s.bit_radius_m * 0.5
+    wall = 1.0 * 2000.0 * math.tanh(omega / 0.5)
+    mud = 0.02 * s.length_m * omega
+    assert run.tob_nm[late].mean() == pytest.approx(tob, rel=1e-6)
+    assert run.surface_torque_nm[late].mean() == pytest.approx(tob + wall + mud, rel=2e-3)
+    # the top drive turns at its set point and carries the string's torque
+    assert run.motor_torque_nm[late].mean() == pytest.approx(tob + wall + mud, rel=2e-3)
+    assert run.bit_rad_s[late].mean() == pytest.approx(omega, rel=5e-3)
+    assert not run.stick[late].any() and run.effects == ("wall", "mud")
+
+
+def test_a_formation_change_scales_the_bit_torque() -> None:
+    s = load_wave_string(FIELD)
+    run = simulate(
+        s,
+        _coulomb(s.bit_radius_m),
+        Schedule((0.0, 20.0), (0.0, 60 * RPM), (1e5, 1e5)),
+        duration_s=70.0,
+        dt_s=5e-3,
+        hidden=Hidden(formation=Formation(40.0, 1.3)),
+    )
+    before = run.tob_nm[(run.t_s > 30) & (run.t_s < 40)].mean()
+    after = run.tob_nm[run.t_s > 45].mean()
+    assert after / before == pytest.approx(1.3, rel=1e-3)
+
+
+def test_lobes_modulate_the_wob_with_the_bit_angle() -> None:
+    s = load_wave_string(FIELD)
+    dt = 5e-3
+    run = simulate(
+        s,
+        _coulomb(s.bit_radius_m),
+        Schedule((0.0, 20.0), (0.0, 60 * RPM), (1e5, 1e5)),
+        duration_s=60.0,
+        dt_s=dt,
+        hidden=Hidden(lobes=Lobes(3, 0.2)),
+    )
+    # a step's WOB follows the bit angle reached by the step before
+    phi = np.concatenate([[0.0], np.cumsum(run.bit_rad_s[1:-1]) * dt])
+    assert run.wob_n[1:] == pytest.approx(1e5 * (1 + 0.2 * np.sin(3 * phi)), rel=1e-9)
+    late = _late(run, 30.0)
+    assert run.wob_n[late].max() == pytest.approx(1.2e5, rel=1e-3)
+    # three lobes a turn put a 3 Hz torque on the bit, which shakes it hard
+    assert run.bit_rad_s[late].std() > 0.1 * 60 * RPM
+
+
+def _stick_slip_figures(
+    t: np.ndarray, bit: np.ndarray, stick: np.ndarray, srpm: float
+) -> dict[str, float]:
+    late = t >= 30.0
+    rpm, st, tt = bit[late] / RPM, stick[late], t[late]
+    onsets = tt[1:][st[1:] & ~st[:-1]]
+    return {
+        "ss_pct": (rpm.max() - rpm.min()) / (2 * srpm) * 100,
+        "stick_fraction": float(st.mean()),
+        "period_s": float(np.mean(np.diff(onsets))),
+    }
+
+
+def test_stick_slip_agrees_with_the_lumped_simulator(record_result: Callable[..., None]) -> None:
+    # Seed 000's full stick-slip point (120 rpm, 245 kN, model 1) with the top speed imposed,
+    # by the wave equation and by the lumped chain at 50 m (converged: 25 m gives the same
+    # figures). They differ by their damping: modal at 2.5 % on every mode in the chain,
+    # Kelvin-Voigt (2.5 % on the first, growing with frequency) here.
+    srpm, wob = 120.0, 245e3
+    wave = simulate(
+        load_wave_string(FIELD),
+        FieldCurve(),
+        Schedule((0.0, 10.0), (0.0, srpm * RPM), (wob, wob)),
+        duration_s=100.0,
+        dt_s=2e-3,
+        drive=TopDrive(top="speed"),
+    )
+    chain = parse_rig(FIELD.read_text().replace("element_length: 100.0", "element_length: 50.0"))
+    lumped = lumped_simulate(
+        chain,
+        load_model(model_path("field-model1")),
+        Drive.constant(srpm, wob),
+        duration_s=100.0,
+        dt_s=2e-3,
+    )
+    a = _stick_slip_figures(wave.t_s, wave.bit_rad_s, wave.stick, srpm)
+    b = _stick_slip_figures(lumped.t_s, lumped.omega_bit_rad_s, lumped.stick, srpm)
+    assert a["ss_pct"] == pytest.approx(b["ss_pct"], rel=0.10)
+    assert a["stick_fraction"] == pytest.approx(b["stick_fraction"], rel=0.15)
+    assert a["period_s"] == pytest.approx(b["period_s"], rel=0.05)
+    a["surface_torque_nm"] = float(wave.surface_torque_nm[wave.t_s >= 30.0].mean())
+    b["surface_torque_nm"] = float(lumped.surface_torque_nm[lumped.t_s >= 30.0].mean())
+    assert a["surface_torque_nm"] == pytest.approx(b["surface_torque_nm"], rel=0.03)
+    labels = {
+        "ss_pct": "SS (%), 30-100 s",
+        "stick_fraction": "time stuck (fraction), 30-100 s",
+        "period_s": "stick-slip period (s)",
+        "surface_torque_nm": "mean surface torque (N·m)",
+    }
+    for key, label in labels.items():
+        record_result(
+            "wavesim_crosscheck",
+            quantity=f"120 rpm, 245 kN, top speed imposed: {label}",
+            wave=a[key],
+            lumped=b[key],
+            lumped_setup="50 m elements, field-model1",
+        )
+
+
+def test_bad_runs_are_refused() -> None:
+    s = load_wave_string(FIELD)
+    sched = Schedule((0.0,), (1.0,), (1e5,))
+    with pytest.raises(WaveSimError, match="duration must be > 0 s"):
+        simulate(s, FieldCurve(), sched, duration_s=0.0)
+    with pytest.raises(WaveSimError, match="top must be one of pi, speed"):
+        TopDrive(top="torque")
+    with pytest.raises(WaveSimError, match="wall friction too steep"):
+        simulate(
+            s,
+            FieldCurve(),
+            sched,
+            duration_s=1.0,
+            hidden=Hidden(wall=WallFriction(1e4, 0.0, 5000.0, 1e-3)),
+        )
