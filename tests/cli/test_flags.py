@@ -51,7 +51,8 @@ def test_an_out_of_range_flag_is_an_argparse_error_naming_value_and_range(
         main(argv)
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert f"twin {argv[0]}: error: argument" in err and message in err, err
+    # a nested command names itself whole (twin corpus build: error: ...)
+    assert f"twin {argv[0]}" in err and ": error: argument" in err and message in err, err
 
 
 def test_no_run_beyond_the_longest_duration_fits_the_memory_limit() -> None:
