@@ -20,9 +20,9 @@ SPIKES = ("pair", "single")
 class Channel:
     """One measured quantity, SI.
 
-    ``spike="pair"`` moves ``spike_size`` from one sample to the next, as an encoder speed
-    whose count falls into the following interval does (the angle is kept: the UFRJ lab log's
-    top-speed spikes); ``"single"`` is an outlier on one sample. ``dropout`` is the fraction
+    ``spike="pair"`` moves ``spike_size`` from one sample to the next: a dip and an equal
+    rebound, so the integrated angle is kept (the UFRJ lab log's top-speed glitches are dips
+    followed by rebounds); ``"single"`` is an outlier on one sample. ``dropout`` is the fraction
     of samples lost (empty cells)."""
 
     noise_std: float = 0.0
