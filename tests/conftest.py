@@ -24,6 +24,7 @@ from typing import Any
 import pytest
 import zenoh
 
+from replay.mcaplog import LogWriter, read_log
 from replay.topics import decode_seq, key
 from replay.zenoh_io import ZenohSettings, free_endpoint, open_session
 from twin.data import model_path, rig_path
@@ -138,6 +139,29 @@ def twin() -> Callable[..., subprocess.CompletedProcess[str]]:
         return proc
 
     return call
+
+
+# edit(topic, log_time_ns, fields) -> (log_time_ns, fields), or None to drop the message
+LogEdit = Callable[[str, int, dict[str, Any]], tuple[int, dict[str, Any]] | None]
+
+
+@pytest.fixture(scope="session")
+def rewrite_log() -> Callable[[Path, Path, LogEdit], Path]:
+    """``rewrite_log(src, out, edit)``: a copy of ``src`` with every message passed through
+    ``edit`` in log-time order; the metadata records (rig, scenario) stay."""
+
+    def rewrite(src: Path, out: Path, edit: LogEdit) -> Path:
+        log = read_log(src)
+        with LogWriter(out) as w:
+            for name, value in log.metadata.items():
+                w.add_metadata(name, value)
+            for m in log.in_time_order():
+                edited = edit(m.topic, m.log_time_ns, json.loads(m.data))
+                if edited is not None:
+                    w.write(m.topic, edited[0], json.dumps(edited[1]).encode())
+        return out
+
+    return rewrite
 
 
 @pytest.fixture(scope="session")

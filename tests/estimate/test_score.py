@@ -11,47 +11,35 @@ from typing import Any
 
 import pytest
 
-from replay.mcaplog import LogWriter, read_log
+from replay.mcaplog import read_log
 from twin.data import model_path
 from twin.generator import GenerateSettings, generate
 
 MODEL = str(model_path("field-model1"))
 
 
-def _rewritten(src: Path, out: Path, keep: Callable[[str, dict], dict | None]) -> Path:
-    """``src`` with each message's fields passed through ``keep(topic, fields)`` (None
-    drops the message); the records (rig, scenario) stay."""
-    log = read_log(src)
-    with LogWriter(out) as w:
-        for name, value in log.metadata.items():
-            w.add_metadata(name, value)
-        for m in log.in_time_order():
-            fields = keep(m.topic, json.loads(m.data))
-            if fields is not None:
-                w.write(m.topic, m.log_time_ns, json.dumps(fields).encode())
-    return out
-
-
 @pytest.fixture(scope="module")
-def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def logs(
+    tmp_path_factory: pytest.TempPathFactory, rewrite_log: Callable[..., Path]
+) -> dict[str, Path]:
     """A generated 40 s field log in stick-slip (``truth``), the same as measured (no truth
     topic), and measured with the weight on bit only downhole."""
     root = tmp_path_factory.mktemp("score")
     truth = root / "truth.mcap"
     generate(GenerateSettings("field", duration_s=40.0, seed=2, surface_hz=50.0), truth)
 
-    def measured(topic: str, fields: dict) -> dict | None:
-        return None if topic == "truth" else fields
+    def measured(topic: str, log_ns: int, fields: dict) -> tuple[int, dict] | None:
+        return None if topic == "truth" else (log_ns, fields)
 
-    def no_surface_wob(topic: str, fields: dict) -> dict | None:
+    def no_surface_wob(topic: str, log_ns: int, fields: dict) -> tuple[int, dict] | None:
         if topic == "surface":
             fields["wob_n"] = None  # not measured at surface
-        return measured(topic, fields)
+        return measured(topic, log_ns, fields)
 
     return {
         "truth": truth,
-        "measured": _rewritten(truth, root / "measured.mcap", measured),
-        "downhole_wob": _rewritten(truth, root / "downhole-wob.mcap", no_surface_wob),
+        "measured": rewrite_log(truth, root / "measured.mcap", measured),
+        "downhole_wob": rewrite_log(truth, root / "downhole-wob.mcap", no_surface_wob),
     }
 
 

@@ -11,43 +11,44 @@ from typing import Any
 
 import pytest
 
-from replay.mcaplog import LogWriter, read_log
+from replay.mcaplog import read_log
 from twin.data import model_path
 
 GAP_AT_S = 10_000.0
 OFFLINE_TIMEOUT_S = 120.0  # stepping the grid through the gap took longer than this
 
 
-def _rewritten(
-    src: Path, out: Path, offset_s: Callable[[float], float], receipt_too: bool = False
+def _shifted(
+    rewrite_log: Callable[..., Path],
+    src: Path,
+    out: Path,
+    offset_s: Callable[[float], float],
+    receipt_too: bool = False,
 ) -> Path:
     """``src`` with each message's payload ``t_ns`` (the source's clock) moved by
     ``offset_s(t)``, t in s from the first message; the log times (the replay's pacing)
     stay, unless ``receipt_too`` (a file as the project's writers make it, log time = t_ns)."""
-    log = read_log(src)
-    msgs = log.in_time_order()
-    t0 = msgs[0].log_time_ns
-    with LogWriter(out) as w:
-        for name, value in log.metadata.items():
-            w.add_metadata(name, value)
-        for m in msgs:
-            off = offset_s((m.log_time_ns - t0) * 1e-9)
-            fields = json.loads(m.data)
-            if "t_ns" in fields:
-                fields["t_ns"] += round(off * 1e9)
-            log_time = m.log_time_ns + (round(off * 1e9) if receipt_too else 0)
-            w.write(m.topic, log_time, json.dumps(fields).encode())
-    return out
+    t0 = read_log(src).in_time_order()[0].log_time_ns
+
+    def edit(topic: str, log_ns: int, fields: dict[str, Any]) -> tuple[int, dict[str, Any]]:
+        off = round(offset_s((log_ns - t0) * 1e-9) * 1e9)
+        if "t_ns" in fields:
+            fields["t_ns"] += off
+        return (log_ns + off if receipt_too else log_ns), fields
+
+    return rewrite_log(src, out, edit)
 
 
 def test_a_gap_of_hours_in_a_log_is_a_restart_of_estimator_and_alerts(
     outage_log: Path,
+    rewrite_log: Callable[..., Path],
     tmp_path: Path,
     fault_row: Callable[..., None],
     twin: Callable[..., subprocess.CompletedProcess[str]],
 ) -> None:
     # the last 8 s of the log come GAP_AT_S later (as a far-off extra stretch of rows)
-    gap_log = _rewritten(
+    gap_log = _shifted(
+        rewrite_log,
         outage_log,
         tmp_path / "gap.mcap",
         lambda t: GAP_AT_S - 16.0 if t >= 16.0 else 0.0,
@@ -109,10 +110,11 @@ def test_a_clock_step_at_the_source_restarts_the_live_twin_forward_and_back(
     fleet: Any,
     zenoh_router: str,
     outage_log: Path,
+    rewrite_log: Callable[..., Path],
     tmp_path: Path,
     fault_row: Callable[..., None],
 ) -> None:
-    log = _rewritten(outage_log, tmp_path / "clock.mcap", _source_clock)
+    log = _shifted(rewrite_log, outage_log, tmp_path / "clock.mcap", _source_clock)
     rig = "clock"
     twin = fleet.twin(rig, zenoh_router)
     lst = fleet.listen(zenoh_router, fleet.keys(rig))
