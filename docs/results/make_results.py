@@ -277,6 +277,16 @@ WAVESIM_CROSSCHECK = rows_md(
         ("difference", lambda r: f"{100 * (r['wave'] / r['lumped'] - 1):+.2f} %"),
     ]
 )
+WAVESIM_IMPOSED_SPEED = rows_md(
+    [
+        ("chain's modal ratio", field("modal_ratio")),
+        ("chain SS (%) per 20 s", lambda r: ", ".join(f"{v:.0f}" for v in r["chain_ss_pct"])),
+        (
+            "generator SS (%) per 20 s",
+            lambda r: ", ".join(f"{v:.0f}" for v in r["generator_ss_pct"]),
+        ),
+    ]
+)
 FAULTS = rows_md(
     [
         ("fault", field("fault")),
@@ -302,6 +312,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
     "faults": ("faults", FAULTS),
     "wavesim_crosscheck": ("wavesim_crosscheck", WAVESIM_CROSSCHECK),
+    "wavesim_imposed_speed": ("wavesim_imposed_speed", WAVESIM_IMPOSED_SPEED),
 }
 
 

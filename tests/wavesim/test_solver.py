@@ -3,6 +3,7 @@ the lumped simulator where both describe the same string."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -189,3 +190,69 @@ def test_bad_runs_are_refused() -> None:
             duration_s=1.0,
             hidden=Hidden(wall=WallFriction(1e4, 0.0, 5000.0, 1e-3)),
         )
+
+
+def _truth_100_rpm(duration_s: float) -> Run:
+    """The generator's own top drive (PI) from rest to 100 rpm at 150 kN: full stick-slip."""
+    return simulate(
+        load_wave_string(FIELD),
+        FieldCurve(),
+        Schedule((0.0, 10.0), (0.0, 100 * RPM), (150e3,) * 2),
+        duration_s=duration_s,
+        dt_s=2e-3,
+    )
+
+
+def test_the_top_speed_alone_determines_the_string_below() -> None:
+    # Imposing the top speed a PI top drive produced gives back the same run: the string
+    # below the top responds to its motion only, however that motion came about.
+    truth = _truth_100_rpm(40.0)
+    replayed = simulate(
+        load_wave_string(FIELD),
+        FieldCurve(),
+        Schedule(tuple(truth.t_s), tuple(truth.top_rad_s), tuple(truth.wob_n)),
+        duration_s=40.0,
+        dt_s=2e-3,
+        drive=TopDrive(top="speed"),
+    )
+    assert np.max(np.abs(replayed.bit_rad_s - truth.bit_rad_s)) < 1e-6 * RPM
+    assert truth.stick[truth.t_s > 20].mean() > 0.1  # in stick-slip, where it matters
+
+
+def _window_ss(t: np.ndarray, bit: np.ndarray, srpm: float) -> list[float]:
+    return [
+        float(np.ptp(bit[(t >= a) & (t < a + 20.0)]) / RPM / (2 * srpm) * 100)
+        for a in range(0, 120, 20)
+    ]
+
+
+def test_held_to_the_measured_top_speed_the_chain_cycle_follows_its_damping(
+    record_result: Callable[..., None],
+) -> None:
+    # The lumped chain driven by the generator's 50 Hz top speed (top_boundary
+    # measured_speed): an imposed speed reflects every wave back into the string, so what
+    # sets the long-run cycle is the string's own damping of its higher modes. The chain's
+    # SS late in the run falls as its modal ratio rises, and the generator's cycle lies
+    # within the span.
+    truth = _truth_100_rpm(120.0)
+    truth_ss = _window_ss(truth.t_s, truth.bit_rad_s, 100.0)
+    t50, top50, wob50 = truth.t_s[::10], truth.top_rad_s[::10], truth.wob_n[::10]
+    model = dataclasses.replace(
+        load_model(model_path("field-model1")), top_boundary="measured_speed"
+    )
+    late_ss = []
+    for ratio in (0.0, 0.01, 0.025, 0.05, 0.1):
+        text = FIELD.read_text().replace("modal_ratio: 0.025", f"modal_ratio: {ratio}")
+        run = lumped_simulate(
+            parse_rig(text), model, Drive.series(t50, top50, wob50), duration_s=120.0, dt_s=2e-3
+        )
+        ss = _window_ss(run.t_s, run.omega_bit_rad_s, 100.0)
+        late_ss.append(float(np.mean(ss[2:])))
+        record_result(
+            "wavesim_imposed_speed",
+            modal_ratio=ratio,
+            chain_ss_pct=ss,
+            generator_ss_pct=truth_ss,
+        )
+    assert late_ss == sorted(late_ss, reverse=True)
+    assert late_ss[-1] < float(np.mean(truth_ss[2:])) < late_ss[0]
