@@ -180,6 +180,8 @@ def test_bad_runs_are_refused() -> None:
     sched = Schedule((0.0,), (1.0,), (1e5,))
     with pytest.raises(WaveSimError, match="duration must be > 0 s"):
         simulate(s, FieldCurve(), sched, duration_s=0.0)
+    with pytest.raises(WaveSimError, match="more than the 67108864"):
+        simulate(s, FieldCurve(), sched, duration_s=1e9)
     with pytest.raises(WaveSimError, match="top must be one of pi, speed"):
         TopDrive(top="torque")
     with pytest.raises(WaveSimError, match="wall friction too steep"):

@@ -28,6 +28,8 @@ from twin.wavesim.bit import BitCurve, Hidden
 from twin.wavesim.string import WaveString
 
 TOPS = ("pi", "speed")
+# Eight 8-byte channels a step are recorded: 2**26 steps are 4 GiB.
+MAX_STEPS = 2**26
 
 
 @dataclass(frozen=True)
@@ -161,6 +163,11 @@ def simulate(
     w_nn = float(w_bit[-1])
 
     steps = max(1, round(duration_s / dt_s))
+    if steps > MAX_STEPS:
+        raise WaveSimError(
+            f"{duration_s:g} s at {dt_s:g} s is {steps} steps, more than the {MAX_STEPS} whose "
+            "record fits in memory: shorten the run or lengthen the step"
+        )
     t = np.arange(steps + 1) * dt_s
     setpoint, wob0 = schedule.at(t)
     rec = {k: np.zeros(steps + 1) for k in ("top", "bit", "motor", "surf", "down", "tob", "wob")}
