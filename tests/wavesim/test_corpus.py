@@ -14,7 +14,7 @@ from replay.codec import Decoder
 from replay.mcaplog import read_log
 from twin.cli import main
 from twin.physics.model import build_effect
-from twin.wavesim.corpus import PARTS, acquisition, build, cases
+from twin.wavesim.corpus import PARTS, build, cases
 
 RPM = math.pi / 30.0
 
@@ -67,7 +67,7 @@ def test_a_built_case_is_a_foreign_log_with_its_clocks(tmp_path: Path) -> None:
     truth_rpm = np.array([m["bit_rpm"] for m in msgs["truth"]])
     # the downhole stream is stamped by its own clock: against the truth it is off by the
     # acquisition's offset and drift, and matches within its noise once they are undone
-    sensor = acquisition(case.seed).downhole
+    sensor = case.setup.acquisition(case.seed).downhole
     assert sensor is not None and sensor.offset_s > 0.1
     down_t = np.array([m.t_ns for m in msgs["downhole"]]) / 1e9
     down_rpm = np.array([m["rpm"] for m in msgs["downhole"]])
@@ -90,3 +90,22 @@ def test_the_command_lists_and_builds(tmp_path: Path, capsys: pytest.CaptureFixt
     assert (tmp_path / "field-mud-s0.mcap").is_file()
     assert main(["corpus", "build", str(tmp_path), "--case", "field-mud-s9"]) == 2
     assert "did you mean field-mud-s4" in capsys.readouterr().err
+
+
+def test_a_lab_case_is_measured_as_the_lab_rig_measures(tmp_path: Path) -> None:
+    # the PUC-Rio rig: 41 Hz for both ends, 1000-tick encoders, the motor torque and the
+    # brake force, no shaft torque sensor
+    (case,) = (c for c in cases("tuning") if c.name == "puc-none-s0")
+    (entry,) = json.loads(build(tmp_path, [case], 5.0).read_text())["cases"]
+    assert entry["rig"] == "puc-lab.yaml" and entry["base_model"] == "puc-lab-model.yaml"
+    log = read_log(tmp_path / entry["log"])
+    dec = Decoder(clock_ns=None)
+    surface = [dec.decode("surface", m.data) for m in log.of_topic("surface")]
+    downhole = [dec.decode("downhole", m.data) for m in log.of_topic("downhole")]
+    assert len(surface) == len(downhole) == int(41 * 5.0) + 1
+    tick_rpm = 60.0 / 1000 * 41.0
+    speeds = np.array([m["rpm"] for m in surface] + [m["rpm"] for m in downhole])
+    assert np.allclose(speeds / tick_rpm, np.round(speeds / tick_rpm), atol=1e-4)
+    assert all(m["torque_nm"] is None and m["motor_torque_nm"] is not None for m in surface)
+    assert all(m["torque_nm"] is None for m in downhole)
+    assert np.mean([m["wob_n"] for m in downhole]) == pytest.approx(case.wob_n, abs=0.2)

@@ -6,14 +6,17 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from twin import wavesim
+from twin.analysis.modes import natural_frequencies
 from twin.data import model_path, rig_path
 from twin.errors import WaveSimError
 from twin.physics.model import load_model
-from twin.rig import parse_rig
+from twin.rig import load_rig, parse_rig
 from twin.sim.simulator import Drive
 from twin.sim.simulator import simulate as lumped_simulate
 from twin.wavesim.bit import (
@@ -117,9 +120,9 @@ def test_lobes_modulate_the_wob_with_the_bit_angle() -> None:
 
 
 def _stick_slip_figures(
-    t: np.ndarray, bit: np.ndarray, stick: np.ndarray, srpm: float
+    t: np.ndarray, bit: np.ndarray, stick: np.ndarray, srpm: float, from_s: float = 30.0
 ) -> dict[str, float]:
-    late = t >= 30.0
+    late = t >= from_s
     rpm, st, tt = bit[late] / RPM, stick[late], t[late]
     onsets = tt[1:][st[1:] & ~st[:-1]]
     return {
@@ -258,3 +261,46 @@ def test_held_to_the_measured_top_speed_the_chain_cycle_follows_its_damping(
         )
     assert late_ss == sorted(late_ss, reverse=True)
     assert late_ss[-1] < float(np.mean(truth_ss[2:])) < late_ss[0]
+
+
+def test_the_lab_rig_stick_slips_as_the_lumped_two_disc_model(
+    record_result: Callable[..., None],
+) -> None:
+    # The PUC-Rio rig at 55 rpm and 50 N (seed 003): the shaft as a wave-equation section
+    # between motor and disc, against the shipped 2-DOF rig and truth model (motor PI as
+    # topdrive_control, the Table 4.1 Stribeck brake) in the lumped simulator.
+    shaft = load_wave_string(Path(wavesim.__file__).parent / "rigs" / "puc-lab-shaft.yaml")
+    assert shaft.frequencies_hz(1)[0] == pytest.approx(
+        natural_frequencies(load_rig(rig_path("puc-lab")), "free", 2).frequencies_hz[1], rel=1e-3
+    )
+    wave = simulate(
+        shaft,
+        WeakeningFriction(0.091, 0.0911, 0.0256, 8.787),
+        Schedule((0.0, 0.5), (0.0, 55 * RPM), (50.0, 50.0)),
+        duration_s=40.0,
+        dt_s=2e-4,
+        drive=TopDrive(kp_nms=10.02, ki_nm=10.69),
+    )
+    lumped = lumped_simulate(
+        load_rig(rig_path("puc-lab")),
+        load_model(model_path("puc-lab-model")),
+        Drive.constant(55.0, 50.0, ramp_s=0.5),
+        duration_s=40.0,
+        dt_s=1e-3,
+    )
+    a = _stick_slip_figures(wave.t_s, wave.bit_rad_s, wave.stick, 55.0, from_s=10.0)
+    b = _stick_slip_figures(lumped.t_s, lumped.omega_bit_rad_s, lumped.stick, 55.0, from_s=10.0)
+    labels = {
+        "ss_pct": "SS (%), 10-40 s",
+        "stick_fraction": "time stuck (fraction), 10-40 s",
+        "period_s": "stick-slip period (s)",
+    }
+    for key, label in labels.items():
+        assert a[key] == pytest.approx(b[key], rel=0.05), key
+        record_result(
+            "wavesim_crosscheck",
+            quantity=f"PUC-Rio rig, 55 rpm, 50 N, PI motor: {label}",
+            wave=a[key],
+            lumped=b[key],
+            lumped_setup="puc-lab 2-DOF, puc-lab-model",
+        )

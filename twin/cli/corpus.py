@@ -42,7 +42,7 @@ def run_list(args: argparse.Namespace) -> int:
         hidden = ", ".join(e["hidden"]) or "nothing"
         print(
             f"{e['name']:28s} {e['part']:9s} {e['srpm_rpm']:6.1f} rpm "
-            f"{e['wob_n'] / 1e3:6.1f} kN  hides {hidden}"
+            f"{e['wob_n']:9.4g} N  hides {hidden}"
         )
     return 0
 

@@ -39,7 +39,8 @@ TRUTH = ("BRPM_TRUE", "TOB_TRUE", "WOB_TRUE", "TRPM_TRUE")
 class Acquisition:
     """What the rig records: the surface and downhole streams (None: not recorded), each
     channel's imperfections by CSV column (missing: a clean channel), whether the motor
-    torque is logged, the hook-load lag of the surface WOB, and the truth stream's rate."""
+    torque is logged, the hook-load lag of the surface WOB, the truth stream's rate and
+    the columns the rig does not measure."""
 
     surface: Stream = field(default_factory=lambda: Stream(50.0))
     downhole: Stream | None = field(default_factory=lambda: Stream(50.0))
@@ -47,9 +48,10 @@ class Acquisition:
     motor_torque: bool = False
     hook_lag_s: float = 0.5
     truth_hz: float = 50.0
+    omit: tuple[str, ...] = ()  # columns the rig does not measure
 
     def __post_init__(self) -> None:
-        unknown = sorted(set(self.channels) - set(COLUMNS))
+        unknown = sorted((set(self.channels) | set(self.omit)) - set(COLUMNS))
         if unknown:
             raise WaveSimError(f"no such channel {', '.join(unknown)}; known: {', '.join(COLUMNS)}")
 
@@ -76,18 +78,23 @@ def write_csv(run: Run, acq: Acquisition, csv_path: Path, map_path: Path, seed: 
             x = values[col]
             if noisy and col in acq.channels:
                 x = acq.channels[col].apply(x, stream.rate_hz, rng)
-            # five decimals of the column's unit, beyond every sensor's resolution; + 0.0
-            # turns -0 into 0
-            x = np.round(x * COLUMNS[col][3], 5) + 0.0
+            # six significant digits (below any sensor's resolution); round-off near
+            # zero written as 0, and + 0.0 turns -0 into 0
+            x = x * COLUMNS[col][3]
+            x = np.where(np.abs(x) < 1e-9, 0.0, x) + 0.0
             for t, v in zip(stamps.tolist(), x.tolist(), strict=True):
                 if not math.isnan(v):
                     rows.setdefault(round(t, 6), {})[col] = f"{v:.6g}"
             used.append(col)
 
-    surface = tuple(c for c in STREAMS["surface"] if acq.motor_torque or c != "MTOR")
-    put(acq.surface, surface, True)
+    def measured(stream: str) -> tuple[str, ...]:
+        return tuple(
+            c for c in STREAMS[stream] if c not in acq.omit and (acq.motor_torque or c != "MTOR")
+        )
+
+    put(acq.surface, measured("surface"), True)
     if acq.downhole is not None:
-        put(acq.downhole, STREAMS["downhole"], True)
+        put(acq.downhole, measured("downhole"), True)
     put(Stream(acq.truth_hz), TRUTH, False)
     header = ["t_s", *used]
     with csv_path.open("w", encoding="utf-8") as fh:

@@ -128,6 +128,8 @@ def simulate(
     wall_lengths = grid.node_lengths_m(wall.top_m, wall.bottom_m) if wall else np.zeros(n)
     inertia_dt = grid.inertia_kg_m2 / dt_s
     diag = inertia_dt + z_up + z_dn + c_up + c_dn + mud
+    diag[0] += string.top_damping_nms
+    diag[-1] += string.bit_damping_nms
     if wall is not None:
         # explicit wall torque: its slope must stay below what holds each node
         slope = wall.torque_nm_per_m * wall_lengths / wall.w_reg_rad_s
@@ -221,7 +223,9 @@ def simulate(
         if first == 0:
             motor = drive.kp_nms * (sp - omega[0]) + drive.ki_nm * integral
         else:
-            motor = surf + float(inertia_dt[0] * (omega[0] - rec["top"][k - 1]))
+            motor = surf + float(
+                inertia_dt[0] * (omega[0] - rec["top"][k - 1]) + string.top_damping_nms * omega[0]
+            )
         rec["top"][k], rec["bit"][k] = omega[0], omega[-1]
         rec["motor"][k], rec["surf"][k] = motor, surf
         rec["down"][k] = float(t_up[-1] + damper[-1])

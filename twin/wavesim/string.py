@@ -44,6 +44,8 @@ class WaveString:
     ``damping_ratio`` is the damping ratio of the first flexible mode, given to a Kelvin-Voigt
     material damping (torque G J (Phi_x + eta Phi_xt)); it damps twist only, never the rigid
     rotation, and its ratio grows with the mode's frequency (zeta_n = eta omega_n / 2).
+    A lab rig's shaft is a section too; its disc is ``bit_inertia_kg_m2`` and its bearings
+    ``top_damping_nms`` and ``bit_damping_nms``.
     """
 
     name: str
@@ -53,6 +55,9 @@ class WaveString:
     sections: tuple[Section, ...]
     bit_radius_m: float
     damping_ratio: float = 0.0
+    bit_inertia_kg_m2: float = 0.0  # a bit or disc beyond the string's own sections
+    top_damping_nms: float = 0.0  # viscous torque to ground at the top drive (bearings)
+    bit_damping_nms: float = 0.0  # and at the bit
 
     @property
     def wave_speed_m_s(self) -> float:
@@ -84,6 +89,7 @@ class WaveString:
         impedance = np.empty(n_cells)
         inertia = np.zeros(n_cells + 1)
         inertia[0] = self.top_inertia_kg_m2
+        inertia[-1] = self.bit_inertia_kg_m2
         for s, a, b in zip(self.sections, nodes[:-1], nodes[1:], strict=True):
             if b > a:
                 impedance[a:b] = self.impedance_nms(s)
@@ -114,7 +120,7 @@ class WaveString:
                     theta * ck - torque * sk / (z * omega),
                     z * omega * theta * sk + torque * ck,
                 )
-            return torque
+            return torque + omega**2 * self.bit_inertia_kg_m2 * theta
 
         def scalar(omega: float) -> float:
             return float(end_torque(np.array([omega]))[0])
@@ -179,7 +185,9 @@ def wave_string_from_dict(
     d: dict[str, Any], source: str, damping_ratio: float | None = None
 ) -> WaveString:
     """A string from a rig description's geometry (``material``, ``top_drive``, ``string``,
-    ``bit``); lumped rigs have no geometry for the wave equation and are refused."""
+    ``bit``; optional ``bit.inertia``, ``top_drive.damping`` and ``bit.damping`` for a lab
+    rig's disc and bearings); lumped rigs have no geometry for the wave equation and are
+    refused."""
     if not isinstance(d, dict) or "string" not in d:
         raise WaveSimError(
             f"{source}: the wave-equation generator needs a rig with geometry (material, "
@@ -208,6 +216,10 @@ def wave_string_from_dict(
     ratio = damping_ratio
     if ratio is None:
         ratio = float((d.get("damping") or {}).get("modal_ratio", 0.0))
+
+    def optional(part: str, key: str) -> float:
+        return _number(d[part], key, source, part) if key in d[part] else 0.0
+
     return WaveString(
         name=str(d.get("name", source)),
         density_kg_m3=density,
@@ -216,6 +228,9 @@ def wave_string_from_dict(
         sections=tuple(sections),
         bit_radius_m=_number(d["bit"], "diameter", source, "bit") / 2.0,
         damping_ratio=ratio,
+        bit_inertia_kg_m2=optional("bit", "inertia"),
+        top_damping_nms=optional("top_drive", "damping"),
+        bit_damping_nms=optional("bit", "damping"),
     )
 
 
