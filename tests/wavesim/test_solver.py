@@ -132,6 +132,25 @@ def _stick_slip_figures(
     }
 
 
+def _record_pairs(
+    record_result: Callable[..., None],
+    case: str,
+    chain: str,
+    labels: dict[str, str],
+    wave: dict[str, float],
+    lumped: dict[str, float],
+) -> None:
+    """One row of the cross-check table per figure: the generator's and the chain's."""
+    for key, label in labels.items():
+        record_result(
+            "wavesim_crosscheck",
+            quantity=f"{case}: {label}",
+            wave=wave[key],
+            lumped=lumped[key],
+            lumped_setup=chain,
+        )
+
+
 def test_stick_slip_agrees_with_the_lumped_simulator(record_result: Callable[..., None]) -> None:
     # Seed 000's full stick-slip point (120 rpm, 245 kN, model 1) with the top speed imposed,
     # by the wave equation and by the lumped chain at 50 m (converged: 25 m gives the same
@@ -168,14 +187,14 @@ def test_stick_slip_agrees_with_the_lumped_simulator(record_result: Callable[...
         "period_s": "stick-slip period (s)",
         "surface_torque_nm": "mean surface torque (N·m)",
     }
-    for key, label in labels.items():
-        record_result(
-            "wavesim_crosscheck",
-            quantity=f"120 rpm, 245 kN, top speed imposed: {label}",
-            wave=a[key],
-            lumped=b[key],
-            lumped_setup="50 m elements, field-model1",
-        )
+    _record_pairs(
+        record_result,
+        "120 rpm, 245 kN, top speed imposed",
+        "50 m elements, field-model1",
+        labels,
+        a,
+        b,
+    )
 
 
 def test_bad_runs_are_refused() -> None:
@@ -295,12 +314,13 @@ def test_the_lab_rig_stick_slips_as_the_lumped_two_disc_model(
         "stick_fraction": "time stuck (fraction), 10-40 s",
         "period_s": "stick-slip period (s)",
     }
-    for key, label in labels.items():
+    for key in labels:
         assert a[key] == pytest.approx(b[key], rel=0.05), key
-        record_result(
-            "wavesim_crosscheck",
-            quantity=f"PUC-Rio rig, 55 rpm, 50 N, PI motor: {label}",
-            wave=a[key],
-            lumped=b[key],
-            lumped_setup="puc-lab 2-DOF, puc-lab-model",
-        )
+    _record_pairs(
+        record_result,
+        "PUC-Rio rig, 55 rpm, 50 N, PI motor",
+        "puc-lab 2-DOF, puc-lab-model",
+        labels,
+        a,
+        b,
+    )
