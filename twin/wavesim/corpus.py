@@ -198,13 +198,12 @@ class Case:
         }
 
 
-def _case(setup: Setup, kind: str, seed: int) -> Case:
+def _case(setup: Setup, kind: str, seed: int, length: float) -> Case:
     rng = np.random.default_rng([7, seed, sum(map(ord, setup.name + kind))])
     speeds, wobs = setup.stable if kind == "stable-formation" else (setup.srpm_rpm, setup.wob_n)
     srpm = float(np.round(rng.uniform(*speeds), 1))
     wob = float(rng.uniform(*wobs))
     wob = float(np.round(wob, -2 if wob > 1e3 else 1))
-    length = load_wave_string(setup.wave_rig).length_m
     truth: dict[str, dict[str, float]] = {}
     weak = None
     formation = lobes = wall = mud = None
@@ -253,8 +252,10 @@ def cases(part: str = "all") -> list[Case]:
     if part not in (*PARTS, "all"):
         raise WaveSimError(f"part must be one of {', '.join(PARTS)}, all; got {part!r}")
     seeds = [s for p, ss in PARTS.items() if part in (p, "all") for s in ss]
+    # one read of each rig file, not one per case
+    lengths = {name: load_wave_string(setup.wave_rig).length_m for name, setup in SETUPS.items()}
     return [
-        _case(setup, kind, seed)
+        _case(setup, kind, seed, lengths[setup.name])
         for setup in SETUPS.values()
         for seed in seeds
         for kind in setup.kinds
