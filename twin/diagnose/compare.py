@@ -6,7 +6,8 @@ the logged speed set point, ``measured_speed`` imposes the measured surface spee
 channels pass through the model's sensor effects, and each model channel is averaged over
 the sample interval of its measured channel, as a sampling sensor reports it. Metrics per
 channel (seed 003_9ed0fe971ef462ea Table 4.2 and Ch. 4): RMSE, max error, stick-slip
-severity measured vs model, stick time fraction and mean stick duration, dominant
+severity measured vs model (over the window and of the typical cycle), stick time fraction
+and mean stick duration (with hysteresis, ``twin.analysis.stick_slip``), dominant
 frequency, PSD mismatch, and the overlap of the TOB-bit speed loops.
 """
 
@@ -18,7 +19,12 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
-from twin.analysis.stick_slip import stick_slip_index_pct
+from twin.analysis.stick_slip import (
+    StickPhases,
+    cycle_index_pct,
+    stick_phases,
+    stick_slip_index_pct,
+)
 from twin.diagnose import DiagnosisError
 from twin.diagnose.angle import lock_to_measured_angle
 from twin.diagnose.data import DOWNHOLE_CHANNELS, Measured, Series, noise_std
@@ -109,14 +115,16 @@ def predict(
     return Prediction(run, out)
 
 
-def _stick(omega: np.ndarray, t: np.ndarray, threshold: float) -> tuple[float, float]:
-    """Stick time fraction and mean stick duration (s)."""
-    stuck = np.abs(omega) < threshold
-    if stuck.size == 0:
-        return 0.0, 0.0
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], stuck.astype(np.int8), [0]])))
-    durations = [t[min(b, t.size - 1)] - t[a] for a, b in zip(edges[::2], edges[1::2], strict=True)]
-    return float(stuck.mean()), float(np.mean(durations)) if durations else 0.0
+def stick_threshold_rad_s(measured: Series) -> float:
+    """The speed below which a bit counts as stuck, in the log and in the model alike:
+    ``STICK_RAD_S``, raised to three times the sensor noise of the measured bit speed so
+    that noise does not make a turning bit look stuck."""
+    return max(STICK_RAD_S, 3.0 * noise_std(measured.y))
+
+
+def stick_of(s: Series, threshold_rad_s: float) -> StickPhases:
+    """The stick phases of a bit-speed series (hysteresis, minimum durations)."""
+    return stick_phases(s.t_s, s.y, threshold_rad_s)
 
 
 def _psd(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -183,6 +191,16 @@ def severity_pct(omega: np.ndarray) -> float:
     return stick_slip_index_pct(omega, mean) if mean > 0 else 0.0
 
 
+def cycle_severity_pct(s: Series, phases: StickPhases) -> float:
+    """The typical cycle's severity (``cycle_index_pct``, mean convention); Eq. 6 over the
+    whole window when it holds no complete cycle."""
+    mean = float(np.mean(s.y))
+    if not mean > 0:
+        return 0.0
+    typical = cycle_index_pct(s.t_s, s.y, phases, mean)
+    return severity_pct(s.y) if typical is None else typical
+
+
 def metrics(meas: Measured, pred: Prediction, t0_s: float, t1_s: float) -> dict[str, Any]:
     """Per-channel and overall metrics over [t0_s, t1_s]."""
     per: dict[str, Any] = {}
@@ -198,17 +216,17 @@ def metrics(meas: Measured, pred: Prediction, t0_s: float, t1_s: float) -> dict[
     if "omega_bit_rad_s" in per:
         m = meas.channels["omega_bit_rad_s"].within(t0_s, t1_s)
         p = pred.channels["omega_bit_rad_s"].within(t0_s, t1_s)
-        # sensor noise must not break a stick phase into pieces: 3 sigma at least
-        threshold = max(STICK_RAD_S, 3.0 * noise_std(m.y))
-        sm, dm = _stick(m.y, m.t_s, threshold)
-        sp, dp = _stick(p.y, p.t_s, threshold)
+        threshold = stick_threshold_rad_s(m)
+        sm, sp = stick_of(m, threshold), stick_of(p, threshold)
         overall.update(
             ss_pct_measured=severity_pct(m.y),
             ss_pct_model=severity_pct(p.y),
-            stick_fraction_measured=sm,
-            stick_fraction_model=sp,
-            mean_stick_s_measured=dm,
-            mean_stick_s_model=dp,
+            ss_cycle_pct_measured=cycle_severity_pct(m, sm),
+            ss_cycle_pct_model=cycle_severity_pct(p, sp),
+            stick_fraction_measured=sm.fraction,
+            stick_fraction_model=sp.fraction,
+            mean_stick_s_measured=sm.mean_duration_s,
+            mean_stick_s_model=sp.mean_duration_s,
         )
         tq = (
             "tob_nm"

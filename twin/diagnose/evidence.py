@@ -18,7 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from twin.diagnose.compare import Prediction, dominant_hz, loop_area
+from twin.diagnose.compare import (
+    Prediction,
+    dominant_hz,
+    loop_area,
+    stick_of,
+    stick_threshold_rad_s,
+)
 from twin.diagnose.data import Measured, Series
 
 LOW_SPEED_RAD_S = 2.0  # "residual correlates with bit speed below 2 rad/s"
@@ -79,9 +85,12 @@ def stribeck(res: Residuals) -> Evidence:
     r2 = (y - m) ** 2
     share_time = float(low.mean())
     share_err = float(r2[low].sum() / max(r2.sum(), 1e-300))
-    sm = res.pair("omega_bit_rad_s")
-    stick_m = float(np.mean(np.abs(sm[1]) < 0.1)) if sm else math.nan
-    stick_p = float(np.mean(np.abs(sm[2]) < 0.1)) if sm else math.nan
+    stick_m = stick_p = math.nan
+    if (sm := res.pair("omega_bit_rad_s")) is not None:
+        measured, model = Series(sm[0], sm[1]), Series(sm[0], sm[2])
+        threshold = stick_threshold_rad_s(measured)
+        stick_m = stick_of(measured, threshold).fraction
+        stick_p = stick_of(model, threshold).fraction
     return Evidence(
         f"{100 * share_err:.0f} % of the {ch} residual energy falls at bit speeds below "
         f"{LOW_SPEED_RAD_S:g} rad/s ({100 * share_time:.0f} % of the time); stick "

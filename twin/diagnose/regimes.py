@@ -4,9 +4,9 @@ The error of a sample is its squared residual divided by the channel's variance 
 analysis window, so every channel weighs alike; a window's or regime's share is its part of
 the summed error of all channels. Regimes are read from the measured signals:
 
-* ``stick``: bit speed below ``STICK_RAD_S``; ``slip``: the bit turning faster than the top
-  drive by more than 10 % (the release after a stick); ``low_speed``: otherwise below
-  ``LOW_SPEED_RAD_S``;
+* ``stick``: inside a stick phase of the measured bit speed (``compare.stick_of``);
+  ``slip``: the bit turning faster than the top drive by more than 10 % (the release after
+  a stick); ``low_speed``: otherwise below ``LOW_SPEED_RAD_S``;
 * ``high_wob``: applied WOB in the top quarter of the log's range;
 * ``after_setpoint_step``: within ``AFTER_S`` of a change of the logged speed set point by
   more than 5 % of its range within 1 s;
@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.diagnose.compare import STICK_RAD_S, Prediction
+from twin.diagnose.compare import Prediction, stick_of, stick_threshold_rad_s
 from twin.diagnose.data import Measured
 from twin.diagnose.evidence import LOW_SPEED_RAD_S, Residuals, formation_change
 from twin.physics.model import Model
@@ -68,7 +68,7 @@ def regime_masks(
     top = meas.setpoint or meas.top_speed
     if bit is not None:
         w = np.abs(np.interp(t, bit.t_s, bit.y))
-        out["stick"] = w < STICK_RAD_S
+        out["stick"] = stick_of(bit, stick_threshold_rad_s(bit)).mask(t)
         if top is not None:
             out["slip"] = (w > 1.1 * np.abs(np.interp(t, top.t_s, top.y))) & ~out["stick"]
         out["low_speed"] = (w < LOW_SPEED_RAD_S) & ~out["stick"]
