@@ -33,6 +33,7 @@ ACCEPTANCE = (
     "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
     "tests/diagnose/test_hidden_effects.py",
+    "tests/diagnose/test_measured_inputs.py",
     "tests/faults",
     "tests/wavesim",
 )
@@ -287,6 +288,35 @@ WAVESIM_IMPOSED_SPEED = rows_md(
         ),
     ]
 )
+
+
+def measured_against(key: str, digits: int) -> Callable[[Row], str]:
+    """'measured -> model (difference)' of a pair of figures."""
+
+    def cell(r: Row) -> str:
+        data, model = r[key]
+        diff = f" ({100 * (model / data - 1):+.1f} %)" if data else ""
+        return f"{data:.{digits}f} -> {model:.{digits}f}{diff}"
+
+    return cell
+
+
+def measured_inputs_md(rows: list[Row]) -> str:
+    """One row per corpus case, the tuning part first."""
+    rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
+    return rows_md(
+        [
+            ("case", field("case")),
+            ("part", field("part")),
+            ("hidden", lambda r: ", ".join(f"`{h}`" for h in r["hidden"])),
+            ("typical cycle SS (%), log -> model", measured_against("ss_pct", 1)),
+            ("mean stick (s), log -> model", measured_against("mean_stick_s", 2)),
+            ("time stuck, log -> model", measured_against("stick_fraction", 3)),
+            ("not asserted", lambda r: f"`{r['off']}`" if r["off"] else ""),
+        ]
+    )(rows)
+
+
 FAULTS = rows_md(
     [
         ("fault", field("fault")),
@@ -313,6 +343,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "faults": ("faults", FAULTS),
     "wavesim_crosscheck": ("wavesim_crosscheck", WAVESIM_CROSSCHECK),
     "wavesim_imposed_speed": ("wavesim_imposed_speed", WAVESIM_IMPOSED_SPEED),
+    "measured_inputs": ("measured_inputs", measured_inputs_md),
 }
 
 
