@@ -19,6 +19,7 @@ import scipy.io
 
 from replay import ImporterError
 from replay.importers import ImportSummary, write_import
+from replay.repair import SPIKE_FLAG
 from replay.topics import META_RIG
 
 VARIABLES = {
@@ -28,7 +29,6 @@ VARIABLES = {
     "tob_nm": "Bit_Torque_Sample_175_complete",
     "wob_n": "WOB_Sample_175_complete",
 }
-SPIKE_FLAG = "spike"
 MAX_SPIKE_S = 0.1
 REFERENCE = (
     "F.F. Real, D.M. Lobo, T.G. Ritto, F.A.N.C. Pinto, J. Petroleum Science and "

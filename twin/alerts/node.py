@@ -26,6 +26,7 @@ from typing import Any
 
 from replay.channels import BIT_SPEED, DOWNHOLE_TORQUE, DOWNHOLE_WOB
 from replay.codec import Message
+from replay.repair import SPIKE_FLAG
 from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError, formation, stickslip
 from twin.alerts.formation import FormationEvent, FormationSettings, FormationState
@@ -106,7 +107,7 @@ def step(st: NodeState, msg: Message) -> tuple[NodeState, list[dict[str, Any]]]:
     stick: float | None = None
     last_dh, last_bs = st.last_downhole_s, st.last_bit_state_s
     if msg.topic == "downhole":
-        if "spike" in f.get("flags", ()):
+        if SPIKE_FLAG in f.get("flags", ()):
             return st, []
         last_dh = t_s
         if f.get(DOWNHOLE_WOB.field) is not None:

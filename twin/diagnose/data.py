@@ -31,12 +31,15 @@ from replay.channels import (
     of_topic,
 )
 from replay.checked import Entry, open_checked
+from replay.repair import SPIKE_FLAG, keep_integral
 from replay.scenario import ScenarioSettings, scenario_of
 from replay.topics import DOWNHOLE, META_RIG, SURFACE
 from twin.diagnose import DiagnosisError
 from twin.errors import EXPECTED_ERRORS
 from twin.rig import LumpedChain, parse_rig
 
+# Speeds: their samples integrate to the angle the string turns, which a repair must keep.
+SPEEDS = (TOP_SPEED, BIT_SPEED)
 # Downhole channels pass through the model's sensor effects before they are compared.
 DOWNHOLE_CHANNELS = tuple(src for s in of_topic(DOWNHOLE.name) for src in s.sources)
 # The measured signals compared with the model (keyed by their simulator output).
@@ -116,22 +119,24 @@ def _clock(settings: ScenarioSettings | None, stream: str) -> tuple[float, float
 def _columns(
     messages: list[Entry], signals: tuple[Signal, ...], t0_ns: int, clock: tuple[float, float]
 ) -> dict[Signal, Series]:
-    """Per signal: the samples where it is a number, on the common clock (s), wire units."""
+    """Per signal: the samples where it is a number, on the common clock (s), wire units.
+    A sample flagged ``spike`` is dropped, but in a speed it is repaired keeping the angle
+    (``replay.repair``): the angle it carries is real."""
     rows = [e.msg.fields for e in messages]
     stamps = np.array([e.record.log_time_ns - t0_ns for e in messages], dtype=np.int64)
     t = from_clock(stamps * 1e-9, *clock)
+    spiked = np.array([SPIKE_FLAG in r.get("flags", ()) for r in rows], dtype=bool)
     out: dict[Signal, Series] = {}
     for s in signals:
         f = s.field
         vals = np.array(
-            [
-                float(r[f])
-                if isinstance(r.get(f), int | float) and "spike" not in r.get("flags", ())
-                else np.nan
-                for r in rows
-            ]
+            [float(r[f]) if isinstance(r.get(f), int | float) else np.nan for r in rows]
         )
         ok = np.isfinite(vals)
+        if s in SPEEDS:
+            vals[ok] = keep_integral(t[ok], vals[ok], spiked[ok])
+        else:
+            ok &= ~spiked
         if ok.sum() >= 2:
             out[s] = Series(t[ok], vals[ok])
     return out
