@@ -1,13 +1,15 @@
 """Formation change: sequential change-point detection on the normalized drilling response.
 
-Quantities, each averaged over the averaging span: ``avg_s``, or one stick-slip period while
-the bit stick-slips (the SS window while no period is known), and then over the samples
-where the bit slips (speed above ``slip_rel`` SRPM): while the bit is stuck its torque is
-the string's wind-up, not the rock's response, while in slip it is the kinetic bit-rock
-torque, so a change of the rock shows in the first slip phase after it instead of in the
-cycle-averaged torque, which follows only as the cycle adapts (seed 000, Eq. 5/7). The
-kinetic torque depends on the slip speed, so a span whose mean slip speed is more than
-``slip_moved_rel`` off the baseline's (an atypical cycle) is not compared:
+Quantities, each averaged over the averaging span ``avg_s``, or while the bit stick-slips
+over each complete cycle (one stick onset to the next, ``twin.analysis.stick_slip``) and
+there over the samples where the bit slips (speed above ``slip_rel`` SRPM): while the bit is
+stuck its torque is the string's wind-up, not the rock's response, while in slip it is the
+kinetic bit-rock torque, so a change of the rock shows in the first slip phase after it
+instead of in the cycle-averaged torque, which follows only as the cycle adapts (seed 000,
+Eq. 5/7). A span of time would cut cycles at random places and carry their variation into
+the baseline's spread; whole cycles repeat closely. The kinetic torque depends on the slip
+speed, so a cycle whose mean slip speed is more than ``slip_moved_rel`` off the baseline's
+(an atypical cycle) is not compared:
 
 * effective bit friction mu = TOB / (WOB R_bit) (TOB from the twin's estimate when present);
 * mechanical specific energy MSE = WOB / A + 2 pi N TOB / (A ROP), A = pi R_bit^2, N the
@@ -24,8 +26,8 @@ The change time is the last time the alarming sum was zero. The baseline is lear
 the stick-slip alert state (raised or not) and every alarm, and when the span's mean WOB
 moves off the baseline's by more than ``wob_moved_rel`` (a WOB step under way before it is
 recognized as one): neither a WOB/RPM step nor a stick-slip onset is taken for a formation
-change. In stick-slip the settle and learn times
-count in periods (``settle_windows``, ``baseline_windows``).
+change. In stick-slip the settle and learn phases count complete cycles
+(``settle_cycles``, ``baseline_cycles``) and the CUSUM advances by one cycle at a time.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import numpy as np
 
 from replay.units import RAD_S_PER_RPM
 from twin.alerts.rolling import Rolling
+from twin.analysis.stick_slip import stick_phases
 from twin.frozen import evolve
 
 NAMES = ("mu", "mse_pa", "doc_m", "mu_slope_per_rpm", "tob_nm", "wob_n", "bit_rpm")
@@ -50,8 +53,10 @@ class FormationSettings:
     avg_s: float = 2.0
     settle_s: float = 5.0
     baseline_s: float = 10.0
-    settle_windows: float = 2.0  # in stick-slip: settle at least this many periods
-    baseline_windows: float = 4.0  # in stick-slip: learn at least this many periods
+    settle_cycles: int = 1  # in stick-slip: complete cycles to wait after a regime change
+    baseline_cycles: int = 3  # in stick-slip: complete cycles the baseline is learnt from
+    buffer_cycles: float = 3.0  # in stick-slip: cycles of samples kept to find the last one
+    buffer_min_s: float = 60.0
     slip_rel: float = 0.5  # in stick-slip: the bit slips above this fraction of SRPM
     wob_moved_rel: float = 0.05  # the span's WOB this far off the baseline: a set-point move
     slip_moved_rel: float = 0.2  # in stick-slip: a slip speed this far off is another cycle
@@ -124,6 +129,8 @@ class FormationState:
     cusums: tuple[Cusum | None, ...] = ()
     t_prev_s: float | None = None
     alarmed: bool = False  # an alarm waits for the new baseline (then cleared)
+    cycle_end_s: float = -math.inf  # in stick-slip: end of the last cycle evaluated
+    phase_cycles: int = 0  # in stick-slip: cycles seen in the current phase
 
 
 def push(
@@ -198,53 +205,134 @@ def evaluate(
     regime: tuple[int, float],
     cycle_s: float,
     srpm_rad_s: float,
+    stick_rad_s: float,
     radius_m: float | None,
     rop_m_s: float | None,
     depth_m: float | None,
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """One evaluation at ``t_s``; ``regime`` = (1 while a stick-slip alert is raised else 0,
-    time of the last set-point change); ``cycle_s`` = the stick-slip period (or window)."""
+    time of the last set-point change); ``cycle_s`` = the stick-slip period (or window);
+    the bit sticks below ``stick_rad_s``."""
     in_ss = regime[0] > 0
-    settle = max(s.settle_s, s.settle_windows * cycle_s) if in_ss else s.settle_s
-    span = max(s.avg_s, cycle_s) if in_ss else s.avg_s
     if regime != st.regime:
-        st = evolve(st, regime=regime, phase="settle", phase_until_s=t_s + settle, learnt=())
-    samples = st.samples.seal(t_s - max(span, cycle_s))
-    st = evolve(st, samples=samples)
-    rows = samples.since(t_s - span)
+        st = evolve(
+            st,
+            regime=regime,
+            phase="settle",
+            phase_until_s=t_s + s.settle_s,
+            learnt=(),
+            phase_cycles=0,
+            cycle_end_s=t_s,
+        )
     if in_ss:
-        rows = rows[rows[:, 3] > s.slip_rel * srpm_rad_s]
+        return _evaluate_cycle(
+            st, t_s, cycle_s, srpm_rad_s, stick_rad_s, radius_m, rop_m_s, depth_m, s
+        )
+    samples = st.samples.seal(t_s - s.avg_s)
+    st = evolve(st, samples=samples)
+    rows = samples.since(t_s - s.avg_s)
     x = None
-    if rows.shape[0] >= 3 and rows[-1, 0] - rows[0, 0] >= s.min_coverage * span:
+    if rows.shape[0] >= 3 and rows[-1, 0] - rows[0, 0] >= s.min_coverage * s.avg_s:
         x = _values(rows, radius_m, rop_m_s, srpm_rad_s, s)
     if x is None:  # no sum over the time without a value: the next one weighs only itself
         return evolve(st, t_prev_s=None), None
-    mu_name = "mu" if radius_m else NO_RADIUS_NAME
     if st.phase == "settle":
         if t_s >= st.phase_until_s:
-            learn = max(s.baseline_s, s.baseline_windows * cycle_s) if in_ss else s.baseline_s
-            st = evolve(st, phase="learn", phase_until_s=t_s + learn, learnt=())
+            st = evolve(st, phase="learn", phase_until_s=t_s + s.baseline_s, learnt=())
         return st, None
     if st.phase == "learn":
-        learnt = (*st.learnt, x)
         if t_s < st.phase_until_s:
+            return evolve(st, learnt=(*st.learnt, x)), None
+        return _learnt(st, (*st.learnt, x), t_s, x, depth_m, radius_m, s)
+    return _watch(st, t_s, t_s, x, s.avg_s, False, rop_m_s, depth_m, radius_m, s)
+
+
+def _evaluate_cycle(
+    st: FormationState,
+    t_s: float,
+    cycle_s: float,
+    srpm_rad_s: float,
+    stick_rad_s: float,
+    radius_m: float | None,
+    rop_m_s: float | None,
+    depth_m: float | None,
+    s: FormationSettings,
+) -> tuple[FormationState, FormationEvent | None]:
+    """In stick-slip the quantities are those of each complete cycle, one stick onset to the
+    next, over its slip samples: a time span cuts cycles at random places and so carries
+    their variation, while the slip phase of a whole cycle repeats closely from one cycle
+    to the next. The phases count cycles."""
+    samples = st.samples.seal(t_s - max(s.buffer_min_s, s.buffer_cycles * cycle_s))
+    st = evolve(st, samples=samples)
+    rows = samples.since(-math.inf)
+    if rows.shape[0] < 3:
+        return st, None
+    onsets = stick_phases(rows[:, 0], rows[:, 3], stick_rad_s)
+    starts = onsets.starts_s[~onsets.censored | (onsets.starts_s > rows[0, 0])]
+    done = np.flatnonzero(starts[1:] > st.cycle_end_s)
+    if not done.size:
+        return st, None
+    a, b = float(starts[done[-1]]), float(starts[done[-1] + 1])
+    st = evolve(st, cycle_end_s=b)
+    t = rows[:, 0]
+    cycle = rows[(t >= a) & (t < b) & (rows[:, 3] > s.slip_rel * srpm_rad_s)]
+    x = _values(cycle, radius_m, rop_m_s, srpm_rad_s, s) if cycle.shape[0] >= 3 else None
+    if x is None:
+        return st, None
+    if st.phase == "settle":
+        seen = st.phase_cycles + 1
+        if seen < s.settle_cycles:
+            return evolve(st, phase_cycles=seen), None
+        return evolve(st, phase="learn", learnt=(), phase_cycles=0), None
+    if st.phase == "learn":
+        learnt = (*st.learnt, x)
+        if len(learnt) < s.baseline_cycles:
             return evolve(st, learnt=learnt), None
-        b = _baseline(learnt)
-        st = evolve(
-            st, phase="watch", learnt=(), baseline=b, cusums=_cusums(b, s, t_s), t_prev_s=t_s
-        )
-        if not st.alarmed:
-            return st, None
-        q = _quantities(b, x, mu_name)
-        return evolve(st, alarmed=False), FormationEvent(
-            "cleared", t_s, t_s, 1.0, depth_m, q, (), mu_name
-        )
+        return _learnt(st, learnt, b, x, depth_m, radius_m, s)
+    return _watch(evolve(st, t_prev_s=a), b, t_s, x, b - a, True, rop_m_s, depth_m, radius_m, s)
+
+
+def _learnt(
+    st: FormationState,
+    learnt: tuple[tuple[float, ...], ...],
+    t_s: float,
+    x: tuple[float, ...],
+    depth_m: float | None,
+    radius_m: float | None,
+    s: FormationSettings,
+) -> tuple[FormationState, FormationEvent | None]:
+    """The baseline from what was learnt; the clear of a waiting alarm."""
+    b = _baseline(learnt)
+    st = evolve(st, phase="watch", learnt=(), baseline=b, cusums=_cusums(b, s, t_s), t_prev_s=t_s)
+    if not st.alarmed:
+        return st, None
+    q = _quantities(b, x, "mu" if radius_m else NO_RADIUS_NAME)
+    return evolve(st, alarmed=False), FormationEvent(
+        "cleared", t_s, t_s, 1.0, depth_m, q, (), "mu" if radius_m else NO_RADIUS_NAME
+    )
+
+
+def _watch(
+    st: FormationState,
+    t_s: float,
+    t_event_s: float,
+    x: tuple[float, ...],
+    span_s: float,
+    in_ss: bool,
+    rop_m_s: float | None,
+    depth_m: float | None,
+    radius_m: float | None,
+    s: FormationSettings,
+) -> tuple[FormationState, FormationEvent | None]:
+    """The CUSUMs advanced by ``x`` (the span ending at ``t_s``; ``span_s`` long), and the
+    alarm, at ``t_event_s``, when one of them reaches the threshold."""
+    mu_name = "mu" if radius_m else NO_RADIUS_NAME
     assert st.baseline is not None
     wob_0 = st.baseline.mean[WOB]
     if abs(x[WOB] / wob_0 - 1.0) > s.wob_moved_rel:
         # the WOB is moving before the set-point change is recognized: learn anew after it
-        return evolve(st, phase="settle", phase_until_s=t_s + settle, learnt=()), None
+        return _resettle(st, t_event_s, s), None
     if in_ss and abs(x[RPM] / st.baseline.mean[RPM] - 1.0) > s.slip_moved_rel:
         return evolve(st, t_prev_s=None), None  # an atypical cycle: not comparable
     dt = t_s - (st.t_prev_s if st.t_prev_s is not None else t_s)
@@ -264,7 +352,7 @@ def evaluate(
             if g < s.threshold_rel_s or n == 0:
                 continue
             sd_rel = st.baseline.std[i] / abs(st.baseline.mean[i])
-            n_eff = max(1.0, (t_s - t0) / span)
+            n_eff = max(1.0, (t_s - t0) / span_s)
             z = abs(total / n) * math.sqrt(n_eff) / max(sd_rel, 1e-9)
             conf = math.erf(z / math.sqrt(2.0))
             if best is None or conf > best[0]:
@@ -277,7 +365,11 @@ def evaluate(
     )
     depth = depth_m
     if depth_m is not None and rop_m_s:
-        depth = max(0.0, depth_m - rop_m_s * (t_s - best[1]))
-    event = FormationEvent("raised", t_s, best[1], best[0], depth, q, changed, mu_name)
-    st = evolve(st, phase="settle", phase_until_s=t_s + settle, learnt=(), alarmed=True)
-    return st, event
+        depth = max(0.0, depth_m - rop_m_s * (t_event_s - best[1]))
+    event = FormationEvent("raised", t_event_s, best[1], best[0], depth, q, changed, mu_name)
+    return evolve(_resettle(st, t_event_s, s), alarmed=True), event
+
+
+def _resettle(st: FormationState, t_s: float, s: FormationSettings) -> FormationState:
+    """Learn anew: wait (``settle_s``, or ``settle_cycles`` in stick-slip), then learn."""
+    return evolve(st, phase="settle", phase_until_s=t_s + s.settle_s, learnt=(), phase_cycles=0)

@@ -1,9 +1,13 @@
 """The operating point (SRPM, WOB, depth, ROP) and its set-point changes, from the streams.
 
 SRPM is the surface speed set point when the surface stream carries one, else a moving
-mean of the surface speed. WOB is the surface (applied) WOB when measured, else the
-downhole WOB. A set-point change is a move of SRPM or WOB by more than ``tolerance_rel`` of
-the reference operating point; it marks the time from which both detectors start afresh.
+mean of the surface speed (samples flagged ``spike`` left out). WOB is the surface
+(applied) WOB when measured, else the downhole WOB. A set-point change is a move of SRPM or
+WOB by more than ``tolerance_rel`` of the reference operating point; it marks the time from
+which both detectors start afresh. Without a set point the move is read on a faster mean
+of the surface speed (``fast_tau_s``): the slow one that gives SRPM still creeps toward a
+new speed for several of its time constants after the top drive got there, and each 5 %
+of that creep would count as one more change.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from replay.channels import (
     TOP_SPEED,
     top_speed_reference,
 )
+from replay.repair import SPIKE_FLAG
 from replay.units import RAD_S_PER_RPM
 from twin.frozen import evolve
 
@@ -45,6 +50,7 @@ class Ema:
 @dataclass(frozen=True)
 class OperatingSettings:
     tau_s: float = 2.0  # moving mean of measured speed, WOB and ROP
+    fast_tau_s: float = 0.5  # moving mean of measured speed that set-point moves are read on
     tolerance_rel: float = 0.05  # a set-point change moves SRPM or WOB by more than this
     min_srpm_rpm: float = 1.0  # slower than this the string is not drilling
     reference_tau_s: float = 10.0  # the reference operating point follows this slowly
@@ -54,6 +60,7 @@ class OperatingSettings:
 class Operating:
     setpoint_rad_s: float | None = None
     top_rad_s: Ema = Ema()
+    top_fast_rad_s: Ema = Ema()
     wob_surface_n: Ema = Ema()
     wob_downhole_n: Ema = Ema()
     rop_m_s: Ema = Ema()
@@ -73,12 +80,17 @@ class Operating:
             return self.wob_surface_n.value
         return self.wob_downhole_n.value
 
+    @property
+    def moved_rad_s(self) -> float | None:
+        """The surface speed that set-point moves are read on."""
+        return top_speed_reference(self.setpoint_rad_s, self.top_fast_rad_s.value)
+
     def surface(self, t_s: float, fields: Mapping[str, Any], s: OperatingSettings) -> Operating:
-        new: dict[str, Any] = {
-            "top_rad_s": self.top_rad_s.update(
-                t_s, TOP_SPEED.to_si(fields[TOP_SPEED.field]), s.tau_s
-            )
-        }
+        new: dict[str, Any] = {}
+        if SPIKE_FLAG not in fields.get("flags", ()):
+            top = TOP_SPEED.to_si(fields[TOP_SPEED.field])
+            new["top_rad_s"] = self.top_rad_s.update(t_s, top, s.tau_s)
+            new["top_fast_rad_s"] = self.top_fast_rad_s.update(t_s, top, s.fast_tau_s)
         if (setpoint := fields.get(SETPOINT.field)) is not None:
             new["setpoint_rad_s"] = SETPOINT.to_si(setpoint)
         if (wob := fields.get(SURFACE_WOB.field)) is not None:
@@ -99,7 +111,7 @@ class Operating:
         Otherwise the reference follows the operating point slowly (``reference_tau_s``), so
         the tail of a ramp or a slow drift is never taken for a step.
         """
-        srpm, wob = self.srpm_rad_s, self.wob_n
+        srpm, wob = self.moved_rad_s, self.wob_n
         moved = False
         if srpm is not None:
             ref = self.ref_srpm_rad_s

@@ -8,7 +8,9 @@
   ``freq_span_s``); ``default_window_s`` (20 s, as NORCE's simulator) while none stands out.
   The window never reaches back past a set-point change plus a settling time
   (``settle_periods`` periods, at most and by default ``settle_default_s``), so the bit's
-  response to a new set point is not read as stick-slip.
+  response to a new set point is not read as stick-slip; a bit that comes to a stop after
+  the change (a stick phase begins, ``twin.analysis.stick_slip``) ends the settling at once,
+  and the window then reaches back to the change.
 * Class: none < mild_pct <= mild < moderate_pct <= moderate < severe_pct <= severe. A class
   is taken once the index has called for a move that way for ``hold_periods`` periods
   (``hold_default_s`` while no period is known); a lower class only once the index is
@@ -30,7 +32,7 @@ from replay.units import RAD_S_PER_RPM
 from twin.alerts import AlertError
 from twin.alerts.rolling import Rolling
 from twin.analysis.stability import StabilityMap
-from twin.analysis.stick_slip import CONVENTIONS, stick_slip_index_pct
+from twin.analysis.stick_slip import CONVENTIONS, stick_phases, stick_slip_index_pct
 from twin.frozen import evolve
 
 CLASSES = ("none", "mild", "moderate", "severe")
@@ -214,6 +216,17 @@ def stick_threshold_rad_s(srpm_rad_s: float, s: StickSlipSettings) -> float:
     return max(s.stick_rpm * RAD_S_PER_RPM, s.stick_rel * srpm_rad_s)
 
 
+def stopped_since(samples: Rolling, t_s: float, srpm_rad_s: float, s: StickSlipSettings) -> bool:
+    """Whether the bit came to a stop after ``t_s``: a stick phase begins after it. The bit's
+    response to a new set point swings about it, while a bit that stops again is in
+    stick-slip, however recent the change."""
+    rows = samples.since(t_s)
+    if rows.shape[0] < 2:
+        return False
+    phases = stick_phases(rows[:, 0], rows[:, 1], stick_threshold_rad_s(srpm_rad_s, s))
+    return bool(np.any(phases.starts_s > rows[0, 0]))
+
+
 def evaluate(
     st: StickSlipState,
     t_s: float,
@@ -227,7 +240,12 @@ def evaluate(
     fresh_from = t_change_s + st.settle_s(s)
     samples = st.samples.seal(t_s - max(s.freq_span_s, s.max_window_s))
     st = evolve(st, samples=samples, next_eval_s=t_s + s.eval_every_s)
-    settling = t_s < fresh_from
+    stopped = (
+        t_s < fresh_from + s.max_window_s
+        and srpm_rad_s is not None
+        and stopped_since(samples, t_change_s, srpm_rad_s, s)
+    )
+    settling = t_s < fresh_from and not stopped
     if srpm_rad_s is None or srpm_rad_s <= 0 or (settling and st.klass == 0):
         return st
     if t_s >= st.next_freq_s and not settling:
@@ -242,7 +260,9 @@ def evaluate(
     window = st.window_s(s)
     # While the bit settles on a new set point the class may only fall (the index against
     # the new SRPM), so the response to the step is never read as stick-slip.
-    rows = samples.since(t_s - window if settling else max(t_s - window, fresh_from))
+    # once the bit has stopped after the change, the response to it was stick-slip already
+    since = t_change_s if stopped else fresh_from
+    rows = samples.since(t_s - window if settling else max(t_s - window, since))
     needed = min(window, st.period_s or s.min_span_s)
     if rows.shape[0] < 2 or rows[-1, 0] - rows[0, 0] < 0.9 * needed:
         return st
