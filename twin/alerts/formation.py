@@ -119,6 +119,22 @@ class FormationEvent:
 
 
 @dataclass(frozen=True)
+class Drilling:
+    """What the detector reads of the operating point at an evaluation: SRPM, the speed
+    below which the bit sticks, the bit radius, ROP and depth (None when unknown)."""
+
+    srpm_rad_s: float
+    stick_rad_s: float
+    radius_m: float | None
+    rop_m_s: float | None
+    depth_m: float | None
+
+    @property
+    def mu_name(self) -> str:
+        return "mu" if self.radius_m else NO_RADIUS_NAME
+
+
+@dataclass(frozen=True)
 class FormationState:
     samples: Rolling = field(default_factory=lambda: Rolling(3))  # TOB, WOB, omega
     regime: tuple[int, float] | None = None
@@ -139,13 +155,8 @@ def push(
     return evolve(st, samples=st.samples.push(t_s, tob_nm, wob_n, omega))
 
 
-def _values(
-    rows: np.ndarray,
-    radius_m: float | None,
-    rop_m_s: float | None,
-    srpm_rad_s: float,
-    s: FormationSettings,
-) -> tuple[float, ...] | None:
+def _values(rows: np.ndarray, d: Drilling, s: FormationSettings) -> tuple[float, ...] | None:
+    radius_m, rop_m_s, srpm_rad_s = d.radius_m, d.rop_m_s, d.srpm_rad_s
     tob, wob, omega = rows[:, 1], rows[:, 2], rows[:, 3]
     tob_m, wob_m, om_m = float(tob.mean()), float(wob.mean()), float(omega.mean())
     if wob_m <= 0:
@@ -204,16 +215,11 @@ def evaluate(
     t_s: float,
     regime: tuple[int, float],
     cycle_s: float,
-    srpm_rad_s: float,
-    stick_rad_s: float,
-    radius_m: float | None,
-    rop_m_s: float | None,
-    depth_m: float | None,
+    d: Drilling,
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """One evaluation at ``t_s``; ``regime`` = (1 while a stick-slip alert is raised else 0,
-    time of the last set-point change); ``cycle_s`` = the stick-slip period (or window);
-    the bit sticks below ``stick_rad_s``."""
+    time of the last set-point change); ``cycle_s`` = the stick-slip period (or window)."""
     in_ss = regime[0] > 0
     if regime != st.regime:
         st = evolve(
@@ -226,15 +232,13 @@ def evaluate(
             cycle_end_s=t_s,
         )
     if in_ss:
-        return _evaluate_cycle(
-            st, t_s, cycle_s, srpm_rad_s, stick_rad_s, radius_m, rop_m_s, depth_m, s
-        )
+        return _evaluate_cycle(st, t_s, cycle_s, d, s)
     samples = st.samples.seal(t_s - s.avg_s)
     st = evolve(st, samples=samples)
     rows = samples.since(t_s - s.avg_s)
     x = None
     if rows.shape[0] >= 3 and rows[-1, 0] - rows[0, 0] >= s.min_coverage * s.avg_s:
-        x = _values(rows, radius_m, rop_m_s, srpm_rad_s, s)
+        x = _values(rows, d, s)
     if x is None:  # no sum over the time without a value: the next one weighs only itself
         return evolve(st, t_prev_s=None), None
     if st.phase == "settle":
@@ -244,19 +248,15 @@ def evaluate(
     if st.phase == "learn":
         if t_s < st.phase_until_s:
             return evolve(st, learnt=(*st.learnt, x)), None
-        return _learnt(st, (*st.learnt, x), t_s, x, depth_m, radius_m, s)
-    return _watch(st, t_s, t_s, x, s.avg_s, False, rop_m_s, depth_m, radius_m, s)
+        return _learnt(st, (*st.learnt, x), t_s, x, d, s)
+    return _watch(st, t_s, t_s, x, s.avg_s, False, d, s)
 
 
 def _evaluate_cycle(
     st: FormationState,
     t_s: float,
     cycle_s: float,
-    srpm_rad_s: float,
-    stick_rad_s: float,
-    radius_m: float | None,
-    rop_m_s: float | None,
-    depth_m: float | None,
+    d: Drilling,
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """In stick-slip the quantities are those of each complete cycle, one stick onset to the
@@ -268,7 +268,7 @@ def _evaluate_cycle(
     rows = samples.since(-math.inf)
     if rows.shape[0] < 3:
         return st, None
-    onsets = stick_phases(rows[:, 0], rows[:, 3], stick_rad_s)
+    onsets = stick_phases(rows[:, 0], rows[:, 3], d.stick_rad_s)
     starts = onsets.starts_s[~onsets.censored | (onsets.starts_s > rows[0, 0])]
     done = np.flatnonzero(starts[1:] > st.cycle_end_s)
     if not done.size:
@@ -276,8 +276,8 @@ def _evaluate_cycle(
     a, b = float(starts[done[-1]]), float(starts[done[-1] + 1])
     st = evolve(st, cycle_end_s=b)
     t = rows[:, 0]
-    cycle = rows[(t >= a) & (t < b) & (rows[:, 3] > s.slip_rel * srpm_rad_s)]
-    x = _values(cycle, radius_m, rop_m_s, srpm_rad_s, s) if cycle.shape[0] >= 3 else None
+    cycle = rows[(t >= a) & (t < b) & (rows[:, 3] > s.slip_rel * d.srpm_rad_s)]
+    x = _values(cycle, d, s) if cycle.shape[0] >= 3 else None
     if x is None:
         return st, None
     if st.phase == "settle":
@@ -289,8 +289,8 @@ def _evaluate_cycle(
         learnt = (*st.learnt, x)
         if len(learnt) < s.baseline_cycles:
             return evolve(st, learnt=learnt), None
-        return _learnt(st, learnt, b, x, depth_m, radius_m, s)
-    return _watch(evolve(st, t_prev_s=a), b, t_s, x, b - a, True, rop_m_s, depth_m, radius_m, s)
+        return _learnt(st, learnt, b, x, d, s)
+    return _watch(evolve(st, t_prev_s=a), b, t_s, x, b - a, True, d, s)
 
 
 def _learnt(
@@ -298,8 +298,7 @@ def _learnt(
     learnt: tuple[tuple[float, ...], ...],
     t_s: float,
     x: tuple[float, ...],
-    depth_m: float | None,
-    radius_m: float | None,
+    d: Drilling,
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """The baseline from what was learnt; the clear of a waiting alarm."""
@@ -307,9 +306,9 @@ def _learnt(
     st = evolve(st, phase="watch", learnt=(), baseline=b, cusums=_cusums(b, s, t_s), t_prev_s=t_s)
     if not st.alarmed:
         return st, None
-    q = _quantities(b, x, "mu" if radius_m else NO_RADIUS_NAME)
+    q = _quantities(b, x, d.mu_name)
     return evolve(st, alarmed=False), FormationEvent(
-        "cleared", t_s, t_s, 1.0, depth_m, q, (), "mu" if radius_m else NO_RADIUS_NAME
+        "cleared", t_s, t_s, 1.0, d.depth_m, q, (), d.mu_name
     )
 
 
@@ -320,14 +319,11 @@ def _watch(
     x: tuple[float, ...],
     span_s: float,
     in_ss: bool,
-    rop_m_s: float | None,
-    depth_m: float | None,
-    radius_m: float | None,
+    d: Drilling,
     s: FormationSettings,
 ) -> tuple[FormationState, FormationEvent | None]:
     """The CUSUMs advanced by ``x`` (the span ending at ``t_s``; ``span_s`` long), and the
     alarm, at ``t_event_s``, when one of them reaches the threshold."""
-    mu_name = "mu" if radius_m else NO_RADIUS_NAME
     assert st.baseline is not None
     wob_0 = st.baseline.mean[WOB]
     if abs(x[WOB] / wob_0 - 1.0) > s.wob_moved_rel:
@@ -359,14 +355,14 @@ def _watch(
                 best = (conf, t0, g)
     if best is None:
         return st, None
-    q = _quantities(st.baseline, x, mu_name)
+    q = _quantities(st.baseline, x, d.mu_name)
     changed = tuple(
         name for name, e in q.items() if abs(e.get("change_pct", 0.0)) >= s.changed_rel * 100
     )
-    depth = depth_m
-    if depth_m is not None and rop_m_s:
-        depth = max(0.0, depth_m - rop_m_s * (t_event_s - best[1]))
-    event = FormationEvent("raised", t_event_s, best[1], best[0], depth, q, changed, mu_name)
+    depth = d.depth_m
+    if d.depth_m is not None and d.rop_m_s:
+        depth = max(0.0, d.depth_m - d.rop_m_s * (t_event_s - best[1]))
+    event = FormationEvent("raised", t_event_s, best[1], best[0], depth, q, changed, d.mu_name)
     return evolve(_resettle(st, t_event_s, s), alarmed=True), event
 
 

@@ -199,11 +199,13 @@ def _evaluate(st: NodeState, t_ns: int) -> tuple[NodeState, list[dict[str, Any]]
             t_s,
             (int(ss.klass >= s.stick_slip.raise_level), st.op.t_change_s),
             ss.period_s or ss.window_s(s.stick_slip),
-            st.op.srpm_rad_s,
-            stickslip.stick_threshold_rad_s(st.op.srpm_rad_s, s.stick_slip),
-            st.config.bit_radius_m,
-            st.op.rop_m_s.value,
-            st.op.depth_m,
+            formation.Drilling(
+                st.op.srpm_rad_s,
+                stickslip.stick_threshold_rad_s(st.op.srpm_rad_s, s.stick_slip),
+                st.config.bit_radius_m,
+                st.op.rop_m_s.value,
+                st.op.depth_m,
+            ),
             s.formation,
         )
         st = evolve(st, fm=fm)
