@@ -32,6 +32,7 @@ ACCEPTANCE = (
     "tests/alerts/test_offline.py::test_stick_slip_raise_clear_and_class_against_truth",
     "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
+    "tests/alerts/test_corpus.py",
     "tests/diagnose/test_hidden_effects.py",
     "tests/diagnose/test_measured_inputs.py",
     "tests/faults",
@@ -301,6 +302,26 @@ def measured_against(key: str, digits: int) -> Callable[[Row], str]:
     return cell
 
 
+def alerts_corpus_md(rows: list[Row]) -> str:
+    """One row per corpus case, the tuning part first."""
+
+    def opt(key: str, form: str) -> Callable[[Row], str]:
+        return lambda r: form.format(r[key]) if key in r else "–"
+
+    rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
+    return rows_md(
+        [
+            ("case", field("case")),
+            ("part", field("part")),
+            ("stick-slip period (s)", opt("period_s", "{:.2f}")),
+            ("raised after onset (periods)", opt("raise_delay_periods", "{:.2f}")),
+            ("formation change flagged after (s)", opt("change_delay_s", "{:.1f}")),
+            ("mu change found", opt("mu_change_pct", "{:+.1f} %")),
+            ("hidden", opt("hidden_mu_change_pct", "{:+.1f} %")),
+        ]
+    )(rows)
+
+
 def measured_inputs_md(rows: list[Row]) -> str:
     """One row per corpus case, the tuning part first."""
     rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
@@ -344,6 +365,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "wavesim_crosscheck": ("wavesim_crosscheck", WAVESIM_CROSSCHECK),
     "wavesim_imposed_speed": ("wavesim_imposed_speed", WAVESIM_IMPOSED_SPEED),
     "measured_inputs": ("measured_inputs", measured_inputs_md),
+    "alerts_corpus": ("alerts_corpus", alerts_corpus_md),
 }
 
 
