@@ -5,11 +5,13 @@ where it fails, suggestions, ladder, ARX residual), the report in headless Chrom
 from __future__ import annotations
 
 import base64
+import io
 import itertools
 import json
 import re
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -17,6 +19,8 @@ import pytest
 import yaml
 
 from twin.data import model_path
+from twin.diagnose.setup import load_case
+from twin.diagnose.suggest import chance_costs
 
 STRIBECK = {"delta_mu": 0.2, "omega_s": 1.0}
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -175,3 +179,21 @@ def test_model_add_with_params_and_bad_requests(twin, twin_any, tmp_path) -> Non
         str(tmp_path / "x.yaml"),
     )
     assert bad.returncode == 2 and "delta_mu" in bad.stderr
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_shows_on_a_terminal_and_not_in_a_pipe(generated, monkeypatch) -> None:
+    case = load_case(
+        str(generated("field", None, {}, 1)), str(model_path("field-model1")), None, None, None
+    )
+    for stream, shown in ((_Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        costs = chance_costs(
+            case.meas, case.chain, case.model, case.windows, case.dt_s, n=2, progress=True
+        )
+        assert costs.shape == (2,)
+        assert ("input noise" in stream.getvalue() and "2/2" in stream.getvalue()) == shown

@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         residual=args.residual,
         include=include,
         jobs=args.jobs,
+        progress=True,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -119,9 +119,21 @@ def run_diagnosis(
     residual: str | None = None,
     include: list[str] | None = None,
     jobs: int | None = None,
+    progress: bool = False,
 ) -> Diagnosis:
+    """The diagnosis of a log; ``progress`` shows bars on stderr (a terminal only)."""
     base = predict(chain, model, meas, dt_s, windows.t_end_s)
-    rep = suggest(meas, chain, model, windows, dt_s, base_pred=base, include=include, jobs=jobs)
+    rep = suggest(
+        meas,
+        chain,
+        model,
+        windows,
+        dt_s,
+        base_pred=base,
+        include=include,
+        jobs=jobs,
+        progress=progress,
+    )
     fails = where_it_fails(meas, model, base, windows.t_start_s, windows.t_end_s)
     t0, t1 = windows.t_start_s, windows.t_end_s
     base_metrics = metrics(meas, base, t0, t1)

@@ -23,11 +23,13 @@ import concurrent.futures
 import dataclasses
 import math
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from twin.diagnose import DiagnosisError
 from twin.diagnose.bounds import Param, fitted_names, param_for
@@ -155,14 +157,24 @@ def chance_costs(
     dt_s: float,
     n: int = N_CHANCE,
     seed: int = 0,
+    progress: bool = False,
 ) -> np.ndarray:
     """Validation costs of the base model under ``n`` input-noise realizations."""
     rng = np.random.default_rng(seed)
     out = []
-    for _ in range(n):
-        pm = perturbed(meas, model, rng)
-        out.append(score(meas, predict(chain, model, pm, dt_s), windows.validation).cost)
+    with _bar("input noise", n, progress) as bar:
+        for _ in range(n):
+            pm = perturbed(meas, model, rng)
+            out.append(score(meas, predict(chain, model, pm, dt_s), windows.validation).cost)
+            bar.update()
     return np.array(out)
+
+
+def _bar(stage: str, total: int, show: bool) -> tqdm:
+    """A progress bar on stderr (``show``, and stderr a terminal)."""
+    return tqdm(
+        total=total, desc=stage, unit="run", file=sys.stderr, disable=None if show else True
+    )
 
 
 def candidates(model: Model, include: Sequence[str] | None = None) -> list[str]:
@@ -335,27 +347,23 @@ def suggest(
     base_pred: Prediction | None = None,
     include: Sequence[str] | None = None,
     jobs: int | None = None,
+    progress: bool = False,
 ) -> SuggestReport:
     base_pred = base_pred or predict(chain, model, meas, dt_s)
     base = score(meas, base_pred, windows.validation)
-    chance = chance_costs(meas, chain, model, windows, dt_s)
+    chance = chance_costs(meas, chain, model, windows, dt_s, progress=progress)
     res = Residuals(meas, base_pred, windows.t_start_s, windows.t_end_s)
     names = candidates(model, include)
     evidence = {name: signature(name, res) for name in names}
-    with _pool(jobs, len(names)) as pool:
-        scans = (
-            list(
-                pool.map(
-                    _scan_or_none,
-                    *zip(
-                        *[(n, meas, chain, model, windows, dt_s, evidence[n]) for n in names],
-                        strict=True,
-                    ),
-                )
+    with _pool(jobs, len(names)) as pool, _bar("candidates", len(names), progress) as bar:
+        scans = []
+        if names:
+            jobs_of = zip(
+                *[(n, meas, chain, model, windows, dt_s, evidence[n]) for n in names], strict=True
             )
-            if names
-            else []
-        )
+            for sc in pool.map(_scan_or_none, *jobs_of):
+                scans.append(sc)
+                bar.update()
         failed = [n for n, sc in zip(names, scans, strict=True) if sc is None]
         searches = sorted(
             ((n, sc) for n, sc in zip(names, scans, strict=True) if sc is not None),
@@ -364,7 +372,12 @@ def suggest(
         # only the most promising scans are refined by least squares (the simulations are
         # the cost); the rest are judged at their best scan point and never count as found
         top = [sc for _, sc in searches[:REFINE_TOP]]
-        refined = list(pool.map(refine, top, [MAX_ITERATIONS] * len(top))) if top else []
+        bar.reset(total=len(top))
+        bar.set_description("refining")
+        refined = []
+        for r in pool.map(refine, top, [MAX_ITERATIONS] * len(top)) if top else ():
+            refined.append(r)
+            bar.update()
     results = refined + [unrefined(sc) for _, sc in searches[REFINE_TOP:]]
     tried = [
         _judge(n, r, meas, windows, base, chance, evidence[n], i < REFINE_TOP)
