@@ -333,6 +333,8 @@ def measured_inputs_md(rows: list[Row]) -> str:
             ("typical cycle SS (%), log -> model", measured_against("ss_pct", 1)),
             ("mean stick (s), log -> model", measured_against("mean_stick_s", 2)),
             ("time stuck, log -> model", measured_against("stick_fraction", 3)),
+            ("base model: SS (%)", measured_against("base_ss_pct", 1)),
+            ("base model: mean stick (s)", measured_against("base_mean_stick_s", 2)),
             ("not asserted", lambda r: f"`{r['off']}`" if r["off"] else ""),
         ]
     )(rows)

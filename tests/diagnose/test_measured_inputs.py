@@ -14,12 +14,13 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from twin.data import model_path
 from twin.diagnose.compare import metrics, predict, step_for
-from twin.diagnose.data import load_measured
+from twin.diagnose.data import Measured, load_measured
 from twin.physics.model import Model, build_effect, load_model
 from twin.wavesim.corpus import Case, build_case, cases
 
@@ -46,13 +47,12 @@ OFF = {
 }
 
 
-def right_structure(case: Case) -> Model:
-    """The case's base model with what the log hides added, on the measured top speed."""
+def right_structure(case: Case, hidden: bool = True) -> Model:
+    """The case's base model with what the log hides added (``hidden``, else as an
+    engineer would start), on the measured top speed."""
     base = load_model(model_path(case.setup.base_model.removesuffix(".yaml")))
-    hidden = tuple(build_effect(name, params) for name, params in case.truth.items())
-    return dataclasses.replace(
-        base, top_boundary="measured_speed", effects=(*base.effects, *hidden)
-    )
+    added = tuple(build_effect(n, p) for n, p in case.truth.items()) if hidden else ()
+    return dataclasses.replace(base, top_boundary="measured_speed", effects=(*base.effects, *added))
 
 
 def _params() -> list:
@@ -62,6 +62,12 @@ def _params() -> list:
     ]
 
 
+def _overall(meas: Measured, model: Model) -> dict[str, Any]:
+    """The compare's overall figures of ``model`` on ``meas`` over the whole log."""
+    pred = predict(meas.rig, model, meas, step_for(meas))
+    return metrics(meas, pred, 0.0, meas.t_end_s)["overall"]
+
+
 @pytest.mark.parametrize("case", _params())
 def test_the_right_structure_reproduces_the_stick_slip(
     case: Case, tmp_path: Path, record_result: Callable[..., None]
@@ -69,10 +75,11 @@ def test_the_right_structure_reproduces_the_stick_slip(
     entry = build_case(case, tmp_path)
     meas = load_measured(tmp_path / entry["log"])
     assert meas.setpoint is None  # a foreign log: the top speed is measured, not commanded
-    pred = predict(meas.rig, right_structure(case), meas, step_for(meas))
-    overall = metrics(meas, pred, 0.0, meas.t_end_s)["overall"]
+    overall = _overall(meas, right_structure(case))
     ss = overall["ss_cycle_pct_measured"], overall["ss_cycle_pct_model"]
     stick = overall["mean_stick_s_measured"], overall["mean_stick_s_model"]
+    # the naive baseline on the same samples: the base model, without what the log hides
+    base = _overall(meas, right_structure(case, hidden=False)) if case.truth else overall
     off, reason = next((v for k, v in OFF.items() if case.name.startswith(k)), ("", ""))
     record_result(
         "measured_inputs",
@@ -82,6 +89,8 @@ def test_the_right_structure_reproduces_the_stick_slip(
         ss_pct=ss,
         mean_stick_s=stick,
         stick_fraction=(overall["stick_fraction_measured"], overall["stick_fraction_model"]),
+        base_ss_pct=(ss[0], base["ss_cycle_pct_model"]),
+        base_mean_stick_s=(stick[0], base["mean_stick_s_model"]),
         off=off,
         off_reason=reason,
     )
