@@ -22,6 +22,13 @@ from replay import ReplayError
 SPIKE_FLAG = "spike"
 
 
+def runs(mask: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The start and the stop (one past its end) index of every run of True in ``mask``."""
+    m = np.asarray(mask, dtype=bool).astype(np.int8)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], m, [0]])))
+    return edges[::2], edges[1::2]
+
+
 def keep_integral(
     t_s: ArrayLike, rate: ArrayLike, flagged: ArrayLike, floor: float = 0.0
 ) -> np.ndarray:
@@ -36,8 +43,7 @@ def keep_integral(
     if t.size < 2 or not bad.any():
         return y
     dt = np.diff(t, prepend=t[0] - (t[1] - t[0]))
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(np.int8), [0]])))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in zip(*runs(bad), strict=True):
         lo, hi = a, b  # window [lo, hi)
         while True:
             mean = float(np.sum(y[lo:hi] * dt[lo:hi]) / np.sum(dt[lo:hi]))

@@ -19,7 +19,7 @@ import scipy.io
 
 from replay import ImporterError
 from replay.importers import ImportSummary, write_import
-from replay.repair import SPIKE_FLAG
+from replay.repair import SPIKE_FLAG, runs
 from replay.topics import META_RIG
 
 VARIABLES = {
@@ -60,8 +60,7 @@ def spike_mask(
     """Samples inside a run of negative top speed lasting at most ``max_spike_s``."""
     neg = top_rpm < 0.0
     mask = np.zeros_like(neg)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], neg.astype(np.int8), [0]])))
-    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+    for start, stop in zip(*runs(neg), strict=True):
         if t_s[stop - 1] - t_s[start] <= max_spike_s:
             mask[start:stop] = True
     return mask

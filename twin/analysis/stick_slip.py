@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from replay.repair import runs
 from twin.errors import TwinError
 
 # The reference speed: the surface set point SRPM (the seed's) or the window's mean bit
@@ -98,8 +99,7 @@ def stick_phases(
     decided = np.where(w < enter_rad_s, 1, np.where(w > leave, 0, -1))
     last = np.maximum.accumulate(np.where(decided >= 0, np.arange(t.size), 0))
     stuck = np.where(decided[last] >= 0, decided[last], 0).astype(bool)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], stuck.astype(np.int8), [0]])))
-    first, stop = edges[::2], edges[1::2]  # stop: index of the first moving sample
+    first, stop = runs(stuck)  # stop: index of the first moving sample
     starts = t[first]
     ends = t[np.minimum(stop, t.size - 1)]
     cut = (first == 0) | (stop >= t.size)
