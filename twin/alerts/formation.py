@@ -266,7 +266,11 @@ def _evaluate_cycle(
     samples = st.samples.seal(t_s - max(s.buffer_min_s, s.buffer_cycles * cycle_s))
     st = evolve(st, samples=samples)
     rows = samples.since(-math.inf)
-    if rows.shape[0] < 3:
+    # a cycle can only end after the last one if a stick began since, and a stick phase
+    # begins at a sample below the stick speed: without one, nothing to look for
+    if rows.shape[0] < 3 or not np.any(
+        np.abs(rows[rows[:, 0] > st.cycle_end_s, 3]) < d.stick_rad_s
+    ):
         return st, None
     onsets = stick_phases(rows[:, 0], rows[:, 3], d.stick_rad_s)
     starts = onsets.starts_s[~onsets.censored | (onsets.starts_s > rows[0, 0])]

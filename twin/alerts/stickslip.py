@@ -189,6 +189,7 @@ class StickSlipState:
     candidate: int = 0
     candidate_since_s: float = -math.inf
     last: Evaluation | None = None
+    stopped_after_s: float | None = None  # the set-point change the bit has stopped since
 
     @property
     def period_s(self) -> float | None:
@@ -240,11 +241,16 @@ def evaluate(
     fresh_from = t_change_s + st.settle_s(s)
     samples = st.samples.seal(t_s - max(s.freq_span_s, s.max_window_s))
     st = evolve(st, samples=samples, next_eval_s=t_s + s.eval_every_s)
-    stopped = (
-        t_s < fresh_from + s.max_window_s
+    # once seen, a stop since the change stays a fact until the next change
+    stopped = st.stopped_after_s is not None and st.stopped_after_s == t_change_s
+    if (
+        not stopped
+        and t_s < fresh_from + s.max_window_s
         and srpm_rad_s is not None
         and stopped_since(samples, t_change_s, srpm_rad_s, s)
-    )
+    ):
+        stopped = True
+        st = evolve(st, stopped_after_s=t_change_s)
     settling = t_s < fresh_from and not stopped
     if srpm_rad_s is None or srpm_rad_s <= 0 or (settling and st.klass == 0):
         return st
