@@ -90,3 +90,29 @@ def test_passes_and_their_estimates_are_spread_over_the_steps(
     k_of = {t: r.k for r in records for t in r.surface_t_ns}
     late = [records[i].k - k_of[e.t_ns] for i, batch in enumerate(per_record) for e in batch]
     assert min(late) >= lag and max(late) <= lag + 2.5 * sm.block
+
+
+def test_a_backward_step_that_breaks_the_linearization_starts_the_pass_again(
+    run: tuple[list[GridStep], int],
+) -> None:
+    records, ib = run
+    clean = FixedLagSmoother(len(records) + 10, bit_index=ib)
+    clean.push(records)
+    clean.flush()
+    assert clean.resets == 0
+    # a prior far tighter than its Jacobian carries the posterior into it, as when the
+    # step the mean took left the linearization behind: the gain into it runs away
+    k = len(records) // 2
+    bad = records[k]._replace(p_prior=records[k].p_prior * 1e-6)
+    broken = [*records[:k], bad, *records[k + 1 :]]
+    sm = FixedLagSmoother(len(records) + 10, bit_index=ib)
+    sm.push(broken)
+    got = sm.flush()
+    assert sm.resets >= 1
+    by_t = {e.t_ns: e for e in got}
+    before = records[k - 1]
+    filtered_rpm = float(before.x_post[ib]) / RAD_S_PER_RPM
+    for t in before.surface_t_ns:
+        assert by_t[t].bit_rpm == pytest.approx(filtered_rpm)
+    # and nothing ran away
+    assert max(abs(e.bit_rpm) for e in got) < 1e3

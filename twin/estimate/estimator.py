@@ -56,6 +56,7 @@ class Estimator:
         self.filter = build_filter(chain, model, config)
         self.state: FilterState = self.filter.initial_state()
         self.smoother = self._smoother()
+        self._resets_before = 0  # of the smoothers replaced
         self.counters: Counter[str] = Counter()
         self.last: BitEstimate | None = None
         self.gaps: tuple[Gap, ...] = ()  # the most recent restarts after a gap
@@ -80,9 +81,20 @@ class Estimator:
     def finish(self) -> Step:
         self.state, out = self.filter.flush(self.state)
         step = self._after(out)
-        return Step(
-            step.estimates, step.smoothed + tuple(self.smoother.flush()), step.events, step.gaps
-        )
+        flushed = tuple(self.smoother.flush())
+        self._count_resets()
+        return Step(step.estimates, step.smoothed + flushed, step.events, step.gaps)
+
+    def _count_resets(self) -> None:
+        resets = self._resets_before + self.smoother.resets
+        if resets:
+            self.counters["smoother_resets"] = resets
+
+    def _replace_smoother(self) -> None:
+        old = self.smoother
+        self.smoother = self._smoother()
+        if self.smoother is not old:  # a factory may serve every chain from one smoother
+            self._resets_before += old.resets
 
     def _after(self, out: Outputs) -> Step:
         for e in out.events:
@@ -94,6 +106,7 @@ class Estimator:
             self.last = out.estimates[-1]
             self.counters["estimates"] += len(out.estimates)
         smoothed = tuple(self.smoother.push(out.records))
+        self._count_resets()
         return Step(out.estimates, smoothed, out.events, out.gaps)
 
     def describe(self, gap: Gap) -> str:
@@ -114,7 +127,7 @@ class Estimator:
         s = self.state
         if not isinstance(s, Running) or new.n != old.n:
             self.state = Waiting(t0_ns=s.t0_ns)
-            self.smoother = self._smoother()
+            self._replace_smoother()
             return False
         rest = new.process.stepper.rest_state()
         z_eff = list(rest.z_eff)

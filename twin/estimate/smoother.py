@@ -21,6 +21,14 @@ prior (a held bit's speed when no bit-torque noise is set) is left out of the ga
 
 The torque on bit of step k is the filter's TOB of that step corrected to first order
 with the smoothed state it was computed from (record k-1).
+
+The recursion is exact for a linear system; over a breakaway on a steep velocity-weakening
+law the Jacobian is far from the step the mean took, and products of such gains can run
+away (on the lab rig, to 1e16 rpm). A smoothed state must lie within the filtered one's
+spread: a backward step that moves a state more than ``MAX_CORRECTION_STD`` filtered
+standard deviations, or leaves a variance negative or above the filtered one, is where the
+linearization broke, and the pass starts again there from the filtered state (counted,
+``resets``).
 """
 
 from __future__ import annotations
@@ -37,6 +45,10 @@ from scipy.linalg.lapack import dposv
 from replay.units import RAD_S_PER_RPM
 from twin.estimate.output import GridStep, bit_variance
 
+MAX_CORRECTION_STD = 6.0
+# rounding of variances that should be equal (a state the later data do not inform)
+VARIANCE_ROUNDING = 1e-9
+
 
 class SmoothedEstimate(NamedTuple):
     t_ns: int
@@ -52,6 +64,7 @@ class Smoother(Protocol):
     another process)."""
 
     lag: int  # grid steps
+    resets: int  # backward steps started again from the filtered state (module doc)
 
     def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]: ...
 
@@ -72,6 +85,7 @@ class FixedLagSmoother:
         self._before: tuple[np.ndarray, np.ndarray, GridStep] | None = None
         self._pass: _Pass | None = None
         self._out: _Emission | None = None  # a finished pass whose estimates go out
+        self.resets = 0
 
     def push(self, records: Iterable[GridStep]) -> list[SmoothedEstimate]:
         out: list[SmoothedEstimate] = []
@@ -110,6 +124,7 @@ class FixedLagSmoother:
         pas = self._pass
         assert pas is not None and pas.done and self._out is None
         self._pass = None
+        self.resets += pas.resets
         self._out = _Emission(pas, self._before, math.ceil(pas.count / spread_steps))
         last = pas.count - 1
         self._before = (pas.xs[last], pas.ps[last], pas.recs[last])
@@ -168,6 +183,7 @@ class _Pass:
         self.ps: list[np.ndarray] = [np.empty(0)] * n
         self.xs[-1], self.ps[-1] = recs[-1].x_post, recs[-1].p_post
         self.j = n - 2
+        self.resets = 0
         # done within ``count`` pushes: the next pass can start as this one ends
         self.steps_per_push = math.ceil(n / count)
 
@@ -181,10 +197,28 @@ class _Pass:
         xs, ps, recs, gains = self.xs, self.ps, self.recs, self.gains
         for j in range(self.j, stop, -1):
             r, nxt, g = recs[j], recs[j + 1], gains[j]
-            xs[j] = r.x_post + g @ (xs[j + 1] - nxt.x_prior)
-            ps[j] = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
+            dx = g @ (xs[j + 1] - nxt.x_prior)
+            p = r.p_post + g @ (ps[j + 1] - nxt.p_prior) @ g.T
+            if _within(dx, p, r.p_post):
+                xs[j], ps[j] = r.x_post + dx, p
+            else:
+                xs[j], ps[j] = r.x_post, r.p_post
+                self.resets += 1
         self.j = stop
         return self.done
+
+
+def _within(dx: np.ndarray, p: np.ndarray, p_filtered: np.ndarray) -> bool:
+    """Whether a smoothed correction ``dx`` and covariance ``p`` are consistent with the
+    filtered covariance (module doc)."""
+    var_f = p_filtered.diagonal()
+    var = p.diagonal()
+    slack = VARIANCE_ROUNDING * (var_f + VARIANCE_ROUNDING)
+    return bool(
+        np.all(dx * dx <= MAX_CORRECTION_STD**2 * var_f + slack)
+        and np.all(var >= -slack)
+        and np.all(var <= var_f + slack)
+    )
 
 
 def _gain(r: GridStep, nxt: GridStep) -> np.ndarray:

@@ -91,6 +91,7 @@ def _serve(
         views = _slot_views(shm.buf, n, slots)
         np.add.reduce(_ring(shm.buf, n, slots), axis=None)  # map the whole ring in now
         smoother: FixedLagSmoother | None = None
+        reported = 0  # the smoother's resets already sent
         out.send(("ready",))
         while True:
             try:
@@ -118,13 +119,16 @@ def _serve(
                     consumed.value += 1  # the slot is free again
                     if smoother is not None:
                         done += smoother.push((rec,))
-                if done:
-                    out.send(("est", done))
+                if done and smoother is not None:
+                    out.send(("est", done, smoother.resets - reported))
+                    reported = smoother.resets
             elif kind == "reset":
-                smoother = FixedLagSmoother(msg[1], msg[2])
+                smoother, reported = FixedLagSmoother(msg[1], msg[2]), 0
             elif kind == "flush":
                 done = smoother.flush() if smoother is not None else []
-                out.send(("est", done))
+                resets = smoother.resets - reported if smoother is not None else 0
+                reported += resets
+                out.send(("est", done, resets))
                 out.send(("flushed", msg[1]))
             else:  # stop
                 return
@@ -148,6 +152,7 @@ class SmootherProcess:
         self.dropped = 0
         self.restarts = 0
         self.lost = 0
+        self.resets = 0  # the served smoother's (``FixedLagSmoother.resets``)
         self._ctx = mp.get_context("spawn")  # the service's Zenoh threads must not fork
         self._n = 0
         self._shm: SharedMemory | None = None
@@ -329,6 +334,7 @@ class SmootherProcess:
         if msg[0] == "est":
             got += msg[1]
             self._returned += len(msg[1])
+            self.resets += msg[2]
 
     def _stop_process(self) -> None:
         proc = self._proc
