@@ -29,6 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=400.0,
         help="filter lumping, m (default 400)",
     )
+    p.add_argument(
+        "--downhole-clock-offset",
+        type=float,
+        default=None,
+        metavar="S",
+        help="downhole clock minus surface clock, s (default: the log's scenario record, "
+        "else measured from the log)",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         config=config,
         out=args.out,
         with_score=args.score,
+        downhole_clock_offset_s=args.downhole_clock_offset,
         say=lambda line: print(line, file=sys.stderr),
     )
     for gap in run_.gaps:

@@ -5,7 +5,9 @@ withheld downhole stream. Every score comes with the naive baselines on the same
 
 The log's ``scenario`` record, when present, documents its acquisition; the filter takes
 from it what a deployment knows of its sensors: the noise of each channel (and encoder
-resolution) and the downhole tool's clock offset and drift against the surface clock.
+resolution) and the downhole tool's clock offset and drift against the surface clock. A
+log that does not document the tool's clock (an import) has its offset measured from the
+data (``twin.estimate.clock``) unless it is given.
 """
 
 from __future__ import annotations
@@ -21,15 +23,21 @@ import numpy as np
 from replay.channels import (
     BIT_SPEED,
     DOWNHOLE_TORQUE,
+    DOWNHOLE_WOB,
     TOP_SPEED,
     modelled,
     top_speed_reference_rpm,
 )
 from replay.checked import CheckedLog, check_log, open_checked
+from replay.codec import Message
 from replay.mcaplog import Log, LogWriter
+from replay.noise import MIN_SAMPLES as NOISE_MIN_SAMPLES
+from replay.noise import white_noise_std
 from replay.scenario import ScenarioSettings, scenario_of
 from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
+from twin.analysis.modes import natural_frequencies
 from twin.estimate import EstimationError
+from twin.estimate.clock import ClockFit, fit_offset, search_half_range_s
 from twin.estimate.config import FilterConfig
 from twin.estimate.estimator import Estimator
 from twin.estimate.intake import surface_clock_s
@@ -74,11 +82,34 @@ def sensor_settings(settings: ScenarioSettings) -> dict[str, Any]:
     }
 
 
-def config_for_log(log: Log, base: FilterConfig) -> FilterConfig:
+def documents_sensors(log: Log) -> bool:
+    """Whether the log's scenario record says how it was measured."""
     rec = scenario_of(log)
+    return rec is not None and rec.settings is not None
+
+
+def config_for_log(log: Log | CheckedLog, base: FilterConfig) -> FilterConfig:
+    """``base`` with what the log says of its sensors: its scenario record's noise and
+    clocks, else each measured channel's noise read off its record (``replay.noise``)."""
+    rec = scenario_of(log.log if isinstance(log, CheckedLog) else log)
     if rec is None or rec.settings is None:
-        return base
+        return replace(base, noise={**measured_noise(_checked(log)), **base.noise})
     return with_sensor_settings(base, rec.settings)
+
+
+def measured_noise(log: CheckedLog) -> dict[str, float]:
+    """The white noise (SI) of every modelled channel that has enough readings in the
+    log's accepted messages, keyed by its wire name."""
+    noise: dict[str, float] = {}
+    for stream in (SURFACE.name, DOWNHOLE.name):
+        rows = [e.msg for e in log.of_topic(stream)]
+        for sig in modelled(stream):
+            values = [m.get(sig.field) for m in rows]
+            values = [v for v in values if v is not None]
+            if len(values) >= NOISE_MIN_SAMPLES:
+                std = white_noise_std(values, f"{log.path}: {sig.wire}")
+                noise[sig.wire] = sig.to_si(std)
+    return noise
 
 
 def with_sensor_settings(base: FilterConfig, settings: ScenarioSettings) -> FilterConfig:
@@ -119,16 +150,22 @@ def run_log(
     config: FilterConfig,
     chain: LumpedChain | None = None,
     out: str | Path | None = None,
+    span_s: float | None = None,
 ) -> Run:
-    """Estimate over a log in publication order (its accepted messages, ``replay.checked``);
-    optionally write the estimates."""
+    """Estimate over a log in publication order (its accepted messages, ``replay.checked``),
+    or over its first ``span_s`` from the first surface sample; optionally write the
+    estimates."""
     checked = _checked(log)
     chain = chain or chain_of_log(checked.log)
     est = Estimator(chain, model, config)
     estimates: list[BitEstimate] = []
     smoothed: list[SmoothedEstimate] = []
     gaps: list[Gap] = []
-    for e in checked.of_topic(SURFACE.name, DOWNHOLE.name):
+    entries = checked.of_topic(SURFACE.name, DOWNHOLE.name)
+    if span_s is not None:
+        first = checked.of_topic(SURFACE.name)[0].msg.t_ns
+        entries = [e for e in entries if e.msg.t_ns - first <= span_s * 1e9]
+    for e in entries:
         step = est.push(e.msg)
         estimates += step.estimates
         smoothed += step.smoothed
@@ -340,6 +377,7 @@ def score(
         "stick_slip_resolved": run.resolved,
         "smoother_lag_s": run.smoother_lag_s,
         "reinitializations": int(run.counters.get("reinit", 0)),
+        "smoother_resets": int(run.counters.get("smoother_resets", 0)),
         "damage": checked.damage(),
         **run.gap_report(),
     }
@@ -364,6 +402,99 @@ def score(
 _FIELDS = ("bit_rpm", "bit_rpm_std", "tob_nm", "tob_nm_std")
 
 
+# The surface-only run that the downhole clock is measured against covers at most this
+# much of the log: dozens of stick-slip cycles of a field string.
+CLOCK_SPAN_S = 300.0
+GIVEN, SCENARIO, MEASURED_CLOCK, UNMEASURABLE = (
+    "given",
+    "scenario record",
+    "measured from the log",
+    "not measurable (the bit speed has no features to align on, or the surface-only "
+    "estimate does not follow them): taken as 0 s; give --downhole-clock-offset S",
+)
+
+
+@dataclass(frozen=True)
+class DownholeClock:
+    """The downhole clock the run maps the tool's stamps with, and where it came from."""
+
+    offset_s: float
+    drift_ppm: float
+    source: str
+    fit: ClockFit | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "offset_s": self.offset_s,
+            "drift_ppm": self.drift_ppm,
+            "source": self.source,
+        }
+        if self.fit is not None:
+            out["fit"] = self.fit.to_dict()
+        return out
+
+    def describe(self) -> str:
+        return f"downhole clock: {self.offset_s:+.3f} s against the surface clock, {self.source}"
+
+
+def _downhole_bit_speeds(log: CheckedLog) -> list[Message]:
+    return [e.msg for e in log.of_topic(DOWNHOLE.name) if e.msg.get(BIT_SPEED.field) is not None]
+
+
+def measure_downhole_clock(
+    log: CheckedLog, model: Model, config: FilterConfig, chain: LumpedChain
+) -> DownholeClock:
+    """The tool's clock offset, fitted against a surface-only run over the first
+    ``CLOCK_SPAN_S`` (``twin.estimate.clock``). That run takes the WOB the filter would
+    see, else the tool's median WOB (the alignment needs the cycle's timing, not its
+    torque level)."""
+    downhole = _downhole_bit_speeds(log)
+    wob = config.wob_default_n
+    if wob is None:
+        wobs = [m[DOWNHOLE_WOB.field] for m in downhole if m.get(DOWNHOLE_WOB.field) is not None]
+        wob = float(np.median(wobs)) if wobs else None
+    surface_only = replace(config, use_downhole=False, wob_default_n=wob)
+    run = run_log(log, model, surface_only, chain, span_s=CLOCK_SPAN_S)
+    ref = run.smoothed or run.estimates
+    ref_t = np.array([(e.t_ns - run.t0_ns) * 1e-9 for e in ref])
+    ref_rpm = np.array([e.bit_rpm for e in ref])
+    own = np.array([m.t_ns for m in downhole], dtype=np.int64)
+    tool_t = (own - run.t0_ns) * 1e-9 / (1.0 + config.downhole_clock_drift_ppm * 1e-6)
+    f1 = natural_frequencies(chain, "top_fixed", 1).frequencies_hz[0]
+    fit = fit_offset(
+        ref_t,
+        ref_rpm,
+        tool_t,
+        np.array([m[BIT_SPEED.field] for m in downhole], dtype=float),
+        search_half_range_s(f1),
+        config.dt_s,
+    )
+    if not fit.resolved:
+        return DownholeClock(0.0, config.downhole_clock_drift_ppm, UNMEASURABLE, fit)
+    return DownholeClock(fit.offset_s, config.downhole_clock_drift_ppm, MEASURED_CLOCK, fit)
+
+
+def downhole_clock(
+    log: CheckedLog,
+    model: Model,
+    config: FilterConfig,
+    chain: LumpedChain,
+    given_s: float | None,
+    needed: bool,
+) -> DownholeClock | None:
+    """The clock of the run: ``given_s``, else the scenario record's, else measured when
+    the run ``needed`` it (it fuses or scores against the downhole stream) and the log has
+    one; None when the run has no use for it."""
+    drift = config.downhole_clock_drift_ppm
+    if given_s is not None:
+        return DownholeClock(given_s, drift, GIVEN)
+    if not (needed and _downhole_bit_speeds(log)):
+        return None
+    if documents_sensors(log.log):
+        return DownholeClock(config.downhole_clock_offset_s, drift, SCENARIO)
+    return measure_downhole_clock(log, model, config, chain)
+
+
 def estimate_file(
     path: str | Path,
     model: Model,
@@ -372,21 +503,35 @@ def estimate_file(
     config: FilterConfig | None = None,
     out: str | Path | None = None,
     with_score: bool = False,
+    downhole_clock_offset_s: float | None = None,
     say: Callable[[str], None] = print,
 ) -> tuple[Run, dict[str, Any] | None]:
-    """``twin estimate``: what the file lost goes to ``say`` first (``replay.checked``)."""
+    """``twin estimate``: what the file lost goes to ``say`` first (``replay.checked``), then
+    the downhole clock when the run fuses or scores against the downhole stream
+    (``downhole_clock``: given, documented or measured)."""
     checked = open_checked(path)
     for line in checked.report_lines():
         say(line)
     if not checked.of_topic(SURFACE.name):
         # the filter starts on a surface sample: a downhole stream alone gives nothing
         raise EstimationError(f"{path}: no accepted {SURFACE.name} message to estimate on")
-    cfg = config_for_log(checked.log, config or FilterConfig())
+    cfg = config_for_log(checked, config or FilterConfig())
     if with_score:
         # a score that cannot be made fails before the filter runs
         reference(checked, cfg, checked.of_topic(SURFACE.name)[0].msg.t_ns)
+    chain = chain or chain_of_log(checked.log)
+    needed = cfg.use_downhole or (with_score and not checked.of_topic(TRUTH.name))
+    clock = downhole_clock(checked, model, cfg, chain, downhole_clock_offset_s, needed)
+    if clock is not None:
+        say(f"{path}: {clock.describe()}")
+        cfg = replace(cfg, downhole_clock_offset_s=clock.offset_s)
     run = run_log(checked, model, cfg, chain, out)
-    return run, score(run, checked, cfg) if with_score else None
+    if not with_score:
+        return run, None
+    scores = score(run, checked, cfg)
+    if clock is not None:
+        scores["downhole_clock"] = clock.to_dict()
+    return run, scores
 
 
 def no_estimate_reason(counters: Mapping[str, int], config: FilterConfig) -> str:
