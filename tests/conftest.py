@@ -6,6 +6,8 @@ the opt-in record of the figures an acceptance test measures (``record_result``)
 
 from __future__ import annotations
 
+import dataclasses
+import fcntl
 import json
 import os
 import queue
@@ -29,7 +31,9 @@ from replay.topics import decode_seq, key
 from replay.zenoh_io import ZenohSettings, free_endpoint, open_session
 from twin.data import model_path, rig_path
 from twin.generator import GenerateSettings, generate
+from twin.physics.model import Model, build_effect, load_model
 from twin.status.observer import Observer, ServiceStatus, alive_services
+from twin.wavesim.corpus import Case, build_case
 
 
 class Service:
@@ -462,3 +466,41 @@ def record_result(request: pytest.FixtureRequest) -> Callable[..., None]:
         path.write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
     return record
+
+
+@pytest.fixture(scope="session")
+def corpus_log(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> Callable[[Case], Path]:
+    """``corpus_log(case)``: the foreign corpus case's imported MCAP log, built once per
+    test run and shared by the test modules and the xdist workers (a lock per case: the
+    first to ask builds it, the others wait for it)."""
+    root = tmp_path_factory.getbasetemp()
+    if worker_id != "master":
+        root = root.parent  # the run's directory, above every worker's own
+    root = root / "corpus"
+    root.mkdir(exist_ok=True)
+
+    def get(case: Case) -> Path:
+        out = root / case.name
+        done = out / "entry.json"
+        with open(root / f"{case.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not done.exists():
+                out.mkdir(exist_ok=True)
+                done.write_text(json.dumps(build_case(case, out)))
+        return out / json.loads(done.read_text())["log"]
+
+    return get
+
+
+def right_structure(case: Case, hidden: bool = True) -> Model:
+    """The corpus case's base model with what its log hides added (``hidden``, else as an
+    engineer would start), at the generator's parameters."""
+    base = load_model(model_path(case.setup.base_model.removesuffix(".yaml")))
+    added = tuple(build_effect(n, p) for n, p in case.truth.items()) if hidden else ()
+    return dataclasses.replace(base, effects=(*base.effects, *added))
+
+
+@pytest.fixture(scope="session")
+def corpus_model() -> Callable[..., Model]:
+    """``corpus_model(case, hidden=True)``: ``right_structure``."""
+    return right_structure

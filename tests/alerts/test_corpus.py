@@ -19,7 +19,7 @@ from replay.mcaplog import read_log
 from twin.alerts.node import NodeConfig
 from twin.alerts.offline import log_t0_ns, run_offline
 from twin.alerts.scoring import episodes, truth_index
-from twin.wavesim.corpus import Case, build_case, cases
+from twin.wavesim.corpus import Case, cases
 
 CI_SEED = 2
 STABLE_DETECTION_S = 10.0  # a change while drilling steadily: as on the project's own logs
@@ -40,9 +40,9 @@ def _of(records: list[dict[str, Any]], kind: str) -> list[dict[str, Any]]:
 
 @pytest.mark.parametrize("case", _params())
 def test_alerts_on_a_foreign_log(
-    case: Case, tmp_path: Path, record_result: Callable[..., None]
+    case: Case, corpus_log: Callable[[Case], Path], record_result: Callable[..., None]
 ) -> None:
-    log_path = tmp_path / build_case(case, tmp_path)["log"]
+    log_path = corpus_log(case)
     log = read_log(log_path)
     truth = truth_index(log, log_t0_ns(log))
     result = run_offline(log_path, NodeConfig())

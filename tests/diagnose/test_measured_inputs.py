@@ -18,11 +18,10 @@ from typing import Any
 
 import pytest
 
-from twin.data import model_path
 from twin.diagnose.compare import metrics, predict, step_for
 from twin.diagnose.data import Measured, load_measured
-from twin.physics.model import Model, build_effect, load_model
-from twin.wavesim.corpus import Case, build_case, cases
+from twin.physics.model import Model
+from twin.wavesim.corpus import Case, cases
 
 CI_SEED = 2
 TOLERANCE = 0.10
@@ -47,14 +46,6 @@ OFF = {
 }
 
 
-def right_structure(case: Case, hidden: bool = True) -> Model:
-    """The case's base model with what the log hides added (``hidden``, else as an
-    engineer would start), on the measured top speed."""
-    base = load_model(model_path(case.setup.base_model.removesuffix(".yaml")))
-    added = tuple(build_effect(n, p) for n, p in case.truth.items()) if hidden else ()
-    return dataclasses.replace(base, top_boundary="measured_speed", effects=(*base.effects, *added))
-
-
 def _params() -> list:
     return [
         pytest.param(c, id=c.name, marks=() if c.seed == CI_SEED else (pytest.mark.slow,))
@@ -63,23 +54,27 @@ def _params() -> list:
 
 
 def _overall(meas: Measured, model: Model) -> dict[str, Any]:
-    """The compare's overall figures of ``model`` on ``meas`` over the whole log."""
+    """The compare's overall figures of ``model`` on ``meas`` over the whole log, the model
+    driven by the measured top speed."""
+    model = dataclasses.replace(model, top_boundary="measured_speed")
     pred = predict(meas.rig, model, meas, step_for(meas))
     return metrics(meas, pred, 0.0, meas.t_end_s)["overall"]
 
 
 @pytest.mark.parametrize("case", _params())
 def test_the_right_structure_reproduces_the_stick_slip(
-    case: Case, tmp_path: Path, record_result: Callable[..., None]
+    case: Case,
+    corpus_log: Callable[[Case], Path],
+    corpus_model: Callable[..., Model],
+    record_result: Callable[..., None],
 ) -> None:
-    entry = build_case(case, tmp_path)
-    meas = load_measured(tmp_path / entry["log"])
+    meas = load_measured(corpus_log(case))
     assert meas.setpoint is None  # a foreign log: the top speed is measured, not commanded
-    overall = _overall(meas, right_structure(case))
+    overall = _overall(meas, corpus_model(case))
     ss = overall["ss_cycle_pct_measured"], overall["ss_cycle_pct_model"]
     stick = overall["mean_stick_s_measured"], overall["mean_stick_s_model"]
     # the naive baseline on the same samples: the base model, without what the log hides
-    base = _overall(meas, right_structure(case, hidden=False)) if case.truth else overall
+    base = _overall(meas, corpus_model(case, hidden=False)) if case.truth else overall
     off, reason = next((v for k, v in OFF.items() if case.name.startswith(k)), ("", ""))
     record_result(
         "measured_inputs",
