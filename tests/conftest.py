@@ -453,17 +453,20 @@ RESULTS_ENV = "DRILL_TWIN_RESULTS"
 def record_result(request: pytest.FixtureRequest) -> Callable[..., None]:
     """``record_result(name, **figures)``: when ``$DRILL_TWIN_RESULTS`` names a directory,
     append the figures the test measured (and the test's id) as one row of the JSON list
-    ``<dir>/<name>.json``, the source of the docs' tables of measured figures."""
+    ``<dir>/<name>.json``, the source of the docs' tables of measured figures (locked: the
+    xdist workers append to the same lists)."""
     root = os.environ.get(RESULTS_ENV)
 
     def record(name: str, **figures: Any) -> None:
         if not root:
             return
         path = Path(root) / f"{name}.json"
-        rows = json.loads(path.read_text()) if path.exists() else []
-        rows.append({"test": request.node.name, **figures})
-        # numpy scalars become plain floats
-        path.write_text(json.dumps(rows, indent=1, default=float) + "\n")
+        with open(path.with_suffix(".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            rows = json.loads(path.read_text()) if path.exists() else []
+            rows.append({"test": request.node.name, **figures})
+            # numpy scalars become plain floats
+            path.write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
     return record
 

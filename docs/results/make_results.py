@@ -29,6 +29,7 @@ ACCEPTANCE = (
     "tests/estimate/test_filter.py::test_targets_surface_only_and_fused",
     "tests/estimate/test_filter.py::test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back",
     "tests/estimate/test_filter.py::test_wits_rate_stays_consistent_and_says_it_cannot_resolve",
+    "tests/estimate/test_corpus.py",
     "tests/alerts/test_offline.py::test_stick_slip_raise_clear_and_class_against_truth",
     "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
@@ -322,6 +323,33 @@ def alerts_corpus_md(rows: list[Row]) -> str:
     )(rows)
 
 
+def estimate_corpus_md(rows: list[Row]) -> str:
+    """One row per corpus case, the tuning part first: bit-speed RMSE in % of SRPM with the
+    coverage in brackets, the better naive baseline, the downhole clock."""
+
+    def est(key: str) -> Callable[[Row], str]:
+        return lambda r: f"{fmt(r[key])} ({r[key + '_coverage']:.3f})"
+
+    def clock(r: Row) -> str:
+        true_s, found_s = r["clock_s"]
+        return f"{true_s:.3f} -> {found_s:.3f}" + ("" if "measured" in r["clock_source"] else " *")
+
+    rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
+    return rows_md(
+        [
+            ("case", field("case")),
+            ("part", field("part")),
+            ("surface only, real time", est("surface_realtime")),
+            ("surface only, smoothed", est("surface_smoothed")),
+            ("fused, real time", est("fused_realtime")),
+            ("fused, smoothed", est("fused_smoothed")),
+            ("better naive baseline", lambda r: fmt(min(r["baselines"].values()))),
+            ("downhole clock (s), true -> found", clock),
+            ("not asserted", lambda r: ", ".join(f"`{o}`" for o in r["off"])),
+        ]
+    )(rows)
+
+
 def measured_inputs_md(rows: list[Row]) -> str:
     """One row per corpus case, the tuning part first."""
     rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
@@ -368,6 +396,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "wavesim_imposed_speed": ("wavesim_imposed_speed", WAVESIM_IMPOSED_SPEED),
     "measured_inputs": ("measured_inputs", measured_inputs_md),
     "alerts_corpus": ("alerts_corpus", alerts_corpus_md),
+    "estimate_corpus": ("estimate_corpus", estimate_corpus_md),
 }
 
 
@@ -463,9 +492,9 @@ def measure_tests(slow: bool, only: Sequence[str] = ()) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "DRILL_TWIN_RESULTS": tmp}
         marks = [] if slow else ["-m", "not slow"]
-        done = subprocess.run(
-            [sys.executable, "-m", "pytest", "-q", *marks, *(only or ACCEPTANCE)], cwd=ROOT, env=env
-        )
+        # one worker per core, as make test runs them
+        cmd = [sys.executable, "-m", "pytest", "-q", "-n", "auto", *marks, *(only or ACCEPTANCE)]
+        done = subprocess.run(cmd, cwd=ROOT, env=env)
         # a test records only once its assertions passed: keep what the others measured
         for path in Path(tmp).glob("*.json"):
             keep(path.stem, path.read_text(), started)
