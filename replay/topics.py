@@ -29,6 +29,11 @@ ZENOH_ENCODING = "application/json"
 KEY_ROOT = "drill"
 META_RIG = "rig"
 META_SCENARIO = "scenario"
+META_IMPORT = "import"
+# An import record's clock entry for a file whose streams share one time axis (one
+# acquisition): the downhole samples are on the surface clock.
+IMPORT_CLOCK = "clock"
+ONE_TIME_AXIS = "one time axis for every stream"
 SEQ_ATTACHMENT = struct.Struct("<Q")
 
 _RIG_ID = re.compile(r"^[A-Za-z0-9_.-]+$")

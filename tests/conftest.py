@@ -150,15 +150,17 @@ LogEdit = Callable[[str, int, dict[str, Any]], tuple[int, dict[str, Any]] | None
 
 
 @pytest.fixture(scope="session")
-def rewrite_log() -> Callable[[Path, Path, LogEdit], Path]:
-    """``rewrite_log(src, out, edit)``: a copy of ``src`` with every message passed through
-    ``edit`` in log-time order; the metadata records (rig, scenario) stay."""
+def rewrite_log() -> Callable[..., Path]:
+    """``rewrite_log(src, out, edit, drop=())``: a copy of ``src`` with every message passed
+    through ``edit`` in log-time order; the metadata records (rig, scenario) stay but those
+    named in ``drop``."""
 
-    def rewrite(src: Path, out: Path, edit: LogEdit) -> Path:
+    def rewrite(src: Path, out: Path, edit: LogEdit, drop: tuple[str, ...] = ()) -> Path:
         log = read_log(src)
         with LogWriter(out) as w:
             for name, value in log.metadata.items():
-                w.add_metadata(name, value)
+                if name not in drop:
+                    w.add_metadata(name, value)
             for m in log.in_time_order():
                 edited = edit(m.topic, m.log_time_ns, json.loads(m.data))
                 if edited is not None:

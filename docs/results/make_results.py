@@ -30,6 +30,8 @@ ACCEPTANCE = (
     "tests/estimate/test_filter.py::test_a_missing_effect_shows_and_adding_it_brings_the_estimate_back",
     "tests/estimate/test_filter.py::test_wits_rate_stays_consistent_and_says_it_cannot_resolve",
     "tests/estimate/test_corpus.py",
+    "tests/analysis/test_coherence.py::test_the_ufrj_motor_speed_carries_the_stick_slip_phase",
+    "tests/estimate/test_score.py::test_the_ufrj_import_is_scored_surface_only_against_its_downhole_stream",
     "tests/alerts/test_offline.py::test_stick_slip_raise_clear_and_class_against_truth",
     "tests/alerts/test_offline.py::test_formation_change_detected_within_10_s",
     "tests/alerts/test_offline.py::test_formation_change_in_full_stick_slip_detected_within_10_s",
@@ -350,6 +352,28 @@ def estimate_corpus_md(rows: list[Row]) -> str:
     )(rows)
 
 
+UFRJ_PHASE = rows_md(
+    [
+        ("stick-slip frequency (Hz)", field("frequency_hz")),
+        ("coherence, motor and bit speed", lambda r: f"{r['coherence']:.4f}"),
+        ("at twice the frequency", lambda r: f"{r['harmonic_coherence']:.3f}"),
+        ("bit swing per motor swing", field("gain")),
+        ("bit's phase against the motor", lambda r: f"{r['phase_deg']:+.1f} deg"),
+    ]
+)
+
+
+UFRJ_ESTIMATE = rows_md(
+    [
+        ("surface only, real time", lambda r: rmse_cov(r["realtime"])),
+        ("surface only, smoothed", lambda r: rmse_cov(r["smoothed"])),
+        ("baseline: top speed", lambda r: fmt(r["baselines"]["top_speed"])),
+        ("baseline: mean top speed", lambda r: fmt(r["baselines"]["mean_top_speed"])),
+        ("stick_slip_resolved", field("stick_slip_resolved")),
+    ]
+)
+
+
 def measured_inputs_md(rows: list[Row]) -> str:
     """One row per corpus case, the tuning part first."""
     rows = sorted(rows, key=lambda r: (r["part"] != "tuning", r["case"]))
@@ -397,6 +421,8 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "measured_inputs": ("measured_inputs", measured_inputs_md),
     "alerts_corpus": ("alerts_corpus", alerts_corpus_md),
     "estimate_corpus": ("estimate_corpus", estimate_corpus_md),
+    "ufrj_phase": ("ufrj_phase", UFRJ_PHASE),
+    "ufrj_estimate": ("ufrj_estimate", UFRJ_ESTIMATE),
 }
 
 

@@ -43,7 +43,7 @@ from replay.importers import (
     time_unit_warning,
     write_import,
 )
-from replay.topics import DOWNHOLE, META_RIG, SURFACE, TRUTH
+from replay.topics import DOWNHOLE, META_IMPORT, META_RIG, SURFACE, TRUTH
 
 IMPORTABLE = (SURFACE.name, DOWNHOLE.name, TRUTH.name)
 
@@ -227,7 +227,7 @@ def import_csv(
         )
     metadata = {
         META_RIG: dict(rig),
-        "import": {
+        META_IMPORT: {
             "importer": "csv",
             "file": Path(path).name,
             "columns": Path(columns_path).read_text(encoding="utf-8"),

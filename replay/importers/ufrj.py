@@ -20,7 +20,7 @@ import scipy.io
 from replay import ImporterError
 from replay.importers import ImportSummary, write_import
 from replay.repair import SPIKE_FLAG, runs
-from replay.topics import META_RIG
+from replay.topics import IMPORT_CLOCK, META_IMPORT, META_RIG, ONE_TIME_AXIS
 
 VARIABLES = {
     "t_s": "Time_Sample_175_complete",
@@ -107,12 +107,13 @@ def import_ufrj(
     """Import the UFRJ ``.mat`` log to MCAP; ``t0_ns`` is added to the file's time axis."""
     ch = load_channels(path)
     metadata = {
-        "import": {
+        META_IMPORT: {
             "importer": "ufrj",
             "file": Path(path).name,
             "reference": REFERENCE,
             "spike_rule": f"top speed < 0 rev/min for at most {MAX_SPIKE_S} s: flagged "
             f"'{SPIKE_FLAG}', kept",
+            IMPORT_CLOCK: ONE_TIME_AXIS,
         }
     }
     if rig is not None:

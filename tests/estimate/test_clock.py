@@ -1,15 +1,25 @@
 """The downhole clock measured from the data: a tool's bit speed stamped on a clock that
 runs ahead is laid back onto the surface-only estimate; a steady bit says it cannot be
-measured instead of picking a shift."""
+measured instead of picking a shift; a log without a record of its sensors is fused on the
+clock measured from it."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from replay.mcaplog import read_log
+from twin.data import model_path
 from twin.estimate import EstimationError
 from twin.estimate.clock import MAX_MISFIT, MIN_CONTRAST, fit_offset, search_half_range_s
+from twin.estimate.config import FilterConfig
+from twin.estimate.offline import MEASURED_CLOCK, config_for_log, estimate_file
 from twin.gaps import STICK_SLIP_PER_MODE_PERIOD
+from twin.generator import GenerateSettings, generate
+from twin.physics.model import load_model
 
 PERIOD_S = 8.0
 
@@ -76,3 +86,28 @@ def test_an_estimate_that_misses_the_cycle_does_not_set_the_clock() -> None:
     assert fit.contrast < MIN_CONTRAST
     assert fit.rmse_rpm > MAX_MISFIT * fit.tool_std_rpm
     assert not fit.resolved
+
+
+def test_a_log_that_does_not_document_the_tools_clock_is_fused_on_the_measured_one(
+    tmp_path: Path, rewrite_log: Callable[..., Path]
+) -> None:
+    src = tmp_path / "field.mcap"
+    generate(GenerateSettings("field", duration_s=40.0, seed=2, surface_hz=50.0), src)
+    documented_s = config_for_log(read_log(src), FilterConfig()).downhole_clock_offset_s
+    ahead_ns = 800_000_000  # further ahead than the reorder window holds a sample
+
+    def tool_ahead(topic: str, log_ns: int, fields: dict) -> tuple[int, dict]:
+        if topic == "downhole":
+            fields["t_ns"] += ahead_ns
+            return log_ns + ahead_ns, fields
+        return log_ns, fields
+
+    log = rewrite_log(src, tmp_path / "ahead.mcap", tool_ahead, drop=("scenario",))
+    model = load_model(model_path("field-model1"))
+    _, scores = estimate_file(log, model, with_score=True, say=lambda line: None)
+    assert scores is not None
+    clock = scores["downhole_clock"]
+    assert clock["source"] == MEASURED_CLOCK
+    assert clock["offset_s"] == pytest.approx(documented_s + ahead_ns * 1e-9, abs=0.02)
+    # the tool's samples come late in the log by as much: still fused, on target
+    assert scores["realtime"]["fused"]["bit_rpm_rmse_pct_of_srpm"] <= 2.0

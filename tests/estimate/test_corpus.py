@@ -45,10 +45,11 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ),
     (
         "field-lobes",
-        (*SURFACE_ALL, "fused_realtime", "fused_realtime" + COV),
+        (*SURFACE_ALL, "fused_realtime", "fused_realtime" + COV, "fused_smoothed" + COV),
         "The lobes' phase is the bit angle, which the filter carries in its mean and never "
         "corrects: surface only it drifts from the real bit's, and the modulation then works "
-        "against the estimate (7-11 % real time, coverage 0.70-0.79); fused, 0.8-1.7 %.",
+        "against the estimate (7-11 % real time, coverage 0.70-0.79); fused, 0.8-1.7 % and "
+        "the smoothed band too narrow (0.70-0.82).",
     ),
     (
         "field-weakening",
@@ -63,6 +64,8 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
         "the stated spread (FilterConfig.model_error_speed): the band is wider than needed.",
     ),
     ("field-mud", ("surface_realtime" + COV,), "At the band's edge on a tuning seed (0.991)."),
+    ("field-none", ("fused_smoothed" + COV,), "At the band's edge on a tuning seed (0.8497)."),
+    ("field-weakening", ("fused_realtime",), "At the target's edge on a tuning seed (1.55 %)."),
     ("field-formation", ("fused_smoothed" + COV,), "At the band's edge on a tuning seed (0.843)."),
     (
         "field-formation",

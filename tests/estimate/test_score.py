@@ -16,6 +16,9 @@ from twin.data import model_path
 from twin.generator import GenerateSettings, generate
 
 MODEL = str(model_path("field-model1"))
+REPO = Path(__file__).resolve().parents[2]
+UFRJ = REPO / ".." / "shared" / "data" / "ufrj" / "175_completo_1.mat"
+UFRJ_DOCS = REPO / "docs" / "diagnosis"
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +118,35 @@ def test_a_run_without_weight_on_bit_is_an_error_that_says_how_to_give_it(
     )
     n_surface = read_log(logs["downhole_wob"]).counts()["surface"]
     assert read_log(out).counts()["bit_state"] == n_surface, given.stdout
+
+
+def test_the_ufrj_import_is_scored_surface_only_against_its_downhole_stream(
+    twin: Callable[..., Any], tmp_path: Path, record_result: Callable[..., None]
+) -> None:
+    """The one real log: one acquisition (the import says so), the weight on bit only
+    downhole, so a surface-only run is given it; scored against the withheld stream with
+    the baselines beside."""
+    if not UFRJ.exists():
+        pytest.skip(f"{UFRJ} is not on this machine")
+    log = tmp_path / "ufrj.mcap"
+    twin("import", "ufrj", str(UFRJ), "--out", str(log))
+    rig, model = UFRJ_DOCS / "ufrj-rig.yaml", UFRJ_DOCS / "ufrj-tanh.yaml"
+    args = ("estimate", str(log), "--rig", str(rig), "--model", str(model), "--no-downhole")
+    scores = json.loads(twin(*args, "--wob", "550", "--score").stdout)
+    assert scores["reference"] == "downhole (withheld)"
+    assert scores["downhole_clock"]["source"].startswith("import record")
+    assert scores["downhole_clock"]["offset_s"] == 0.0
+    n = scores["realtime"]["surface-only"]["n"]
+    assert n > 0 and {b["n"] for b in scores["baselines"].values()} == {n}
+    record_result(
+        "ufrj_estimate",
+        **{
+            f: {
+                k: scores[f]["surface-only"][k]
+                for k in ("bit_rpm_rmse_pct_of_srpm", "coverage_2sigma")
+            }
+            for f in ("realtime", "smoothed")
+        },
+        baselines={k: v["bit_rpm_rmse_pct_of_srpm"] for k, v in scores["baselines"].items()},
+        stick_slip_resolved=scores["stick_slip_resolved"],
+    )

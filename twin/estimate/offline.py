@@ -34,7 +34,17 @@ from replay.mcaplog import Log, LogWriter
 from replay.noise import MIN_SAMPLES as NOISE_MIN_SAMPLES
 from replay.noise import white_noise_std
 from replay.scenario import ScenarioSettings, scenario_of
-from replay.topics import BIT_STATE, BIT_STATE_SMOOTHED, DOWNHOLE, HEALTH, SURFACE, TRUTH
+from replay.topics import (
+    BIT_STATE,
+    BIT_STATE_SMOOTHED,
+    DOWNHOLE,
+    HEALTH,
+    IMPORT_CLOCK,
+    META_IMPORT,
+    ONE_TIME_AXIS,
+    SURFACE,
+    TRUTH,
+)
 from twin.analysis.modes import natural_frequencies
 from twin.estimate import EstimationError
 from twin.estimate.clock import ClockFit, fit_offset, search_half_range_s
@@ -405,9 +415,10 @@ _FIELDS = ("bit_rpm", "bit_rpm_std", "tob_nm", "tob_nm_std")
 # The surface-only run that the downhole clock is measured against covers at most this
 # much of the log: dozens of stick-slip cycles of a field string.
 CLOCK_SPAN_S = 300.0
-GIVEN, SCENARIO, MEASURED_CLOCK, UNMEASURABLE = (
+GIVEN, SCENARIO, ONE_ACQUISITION, MEASURED_CLOCK, UNMEASURABLE = (
     "given",
     "scenario record",
+    "import record: one time axis for every stream",
     "measured from the log",
     "not measurable (the bit speed has no features to align on, or the surface-only "
     "estimate does not follow them): taken as 0 s; give --downhole-clock-offset S",
@@ -482,9 +493,10 @@ def downhole_clock(
     given_s: float | None,
     needed: bool,
 ) -> DownholeClock | None:
-    """The clock of the run: ``given_s``, else the scenario record's, else measured when
-    the run ``needed`` it (it fuses or scores against the downhole stream) and the log has
-    one; None when the run has no use for it."""
+    """The clock of the run: ``given_s``, else the scenario record's, else the surface
+    clock where the import record says one time axis carries every stream, else measured
+    when the run ``needed`` it (it fuses or scores against the downhole stream) and the log
+    has one; None when the run has no use for it."""
     drift = config.downhole_clock_drift_ppm
     if given_s is not None:
         return DownholeClock(given_s, drift, GIVEN)
@@ -492,7 +504,20 @@ def downhole_clock(
         return None
     if documents_sensors(log.log):
         return DownholeClock(config.downhole_clock_offset_s, drift, SCENARIO)
+    if log.log.metadata.get(META_IMPORT, {}).get(IMPORT_CLOCK) == ONE_TIME_AXIS:
+        return DownholeClock(0.0, 0.0, ONE_ACQUISITION)
     return measure_downhole_clock(log, model, config, chain)
+
+
+def with_clock(config: FilterConfig, clock: DownholeClock) -> FilterConfig:
+    """``config`` on ``clock``. A log orders the tool's samples by their own stamps, so a
+    tool clock ahead by ``d`` puts each sample ``d`` later in the log than its surface time:
+    the reorder window holds the surface samples that much longer for it."""
+    return replace(
+        config,
+        downhole_clock_offset_s=clock.offset_s,
+        reorder_window_s=config.reorder_window_s + max(clock.offset_s, 0.0),
+    )
 
 
 def estimate_file(
@@ -524,7 +549,7 @@ def estimate_file(
     clock = downhole_clock(checked, model, cfg, chain, downhole_clock_offset_s, needed)
     if clock is not None:
         say(f"{path}: {clock.describe()}")
-        cfg = replace(cfg, downhole_clock_offset_s=clock.offset_s)
+        cfg = with_clock(cfg, clock)
     run = run_log(checked, model, cfg, chain, out)
     if not with_score:
         return run, None
