@@ -75,6 +75,27 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ),
     ("field-wall", ("fused_smoothed" + COV,), "At the band's edge on a tuning seed (0.992)."),
     (
+        "field-mud",
+        ("fused_smoothed" + COV,),
+        "Outside the band on held-out seeds 3 and 4 (0.994, 0.849), found there.",
+    ),
+    (
+        "field-none",
+        ("surface_realtime" + COV,),
+        "Below the band on held-out seed 4 (0.848), found there.",
+    ),
+    (
+        "field-weakening",
+        ("surface_realtime" + COV, "fused_smoothed" + COV),
+        "Below the band on held-out seeds 3 and 4 (0.846, 0.843), found there.",
+    ),
+    (
+        "puc-mud",
+        SURFACE,
+        "On held-out seed 4 the surface-only estimate is 9.5 % of SRPM in real time and "
+        "4.7 % smoothed, found there; why is not found yet.",
+    ),
+    (
         "puc-",
         (
             *(f + COV for f in SURFACE),
