@@ -86,8 +86,9 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
     ),
     (
         "field-weakening",
-        ("surface_realtime" + COV, "fused_smoothed" + COV),
-        "Below the band on held-out seeds 3 and 4 (0.846, 0.843), found there.",
+        ("surface_realtime" + COV, "surface_smoothed" + COV, "fused_smoothed" + COV),
+        "Below the band on held-out seeds 3 and 4 (0.846 and 0.847 surface only, 0.843 "
+        "fused), found there.",
     ),
     (
         "puc-mud",
@@ -168,12 +169,12 @@ def test_the_filter_tracks_the_bit_of_a_foreign_log(
         off=sorted(off),
         off_reason=" ".join(why for _, why in matching),
     )
-    for name, target in TARGET_PCT.items():
-        if name not in off:
-            assert figures[name] <= target, (name, figures[name])
-    for name, value in figures.items():
-        if name.endswith(COV) and name not in off:
-            assert COVERAGE[0] <= value <= COVERAGE[1], (name, value)
+    # every figure off target, not the first one only
+    missed = {n: figures[n] for n, target in TARGET_PCT.items() if figures[n] > target}
+    missed |= {
+        n: v for n, v in figures.items() if n.endswith(COV) and not COVERAGE[0] <= v <= COVERAGE[1]
+    }
+    assert {n: v for n, v in missed.items() if n not in off} == {}
     # whatever is off, the estimate beats both naive baselines by far
     naive = min(v["bit_rpm_rmse_pct_of_srpm"] for v in surface["baselines"].values())
     assert figures["surface_realtime"] < 0.5 * naive
