@@ -39,8 +39,8 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
         "field-",
         ("surface_realtime",),
         "surface only, the real-time error of the field string's kinds that the model gets "
-        "right is 4.3-5.5 % of SRPM on the tuning seeds at the default settings; more "
-        "process noise lowers it (q_speed 0.03: 3.6-4.9 %) but widens the band past 0.99 "
+        "right is 3.3-5.5 % of SRPM on the tuning seeds at the default settings; more "
+        "process noise lowers it (q_speed 0.03: 2.9-4.9 %) but widens the band past 0.99 "
         "on others.",
     ),
     (
@@ -48,8 +48,8 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
         (*SURFACE_ALL, "fused_realtime", "fused_realtime" + COV, "fused_smoothed" + COV),
         "The lobes' phase is the bit angle, which the filter carries in its mean and never "
         "corrects: surface only it drifts from the real bit's, and the modulation then works "
-        "against the estimate (7-11 % real time, coverage 0.70-0.79); fused, 0.8-1.7 % and "
-        "the smoothed band too narrow (0.70-0.82).",
+        "against the estimate (7-11 % real time, coverage 0.70-0.79); fused, 0.8-1.8 % and "
+        "the smoothed band down to 0.70.",
     ),
     (
         "field-weakening",
@@ -104,13 +104,13 @@ OFF: tuple[tuple[str, tuple[str, ...], str], ...] = (
             "fused_realtime" + COV,
             "fused_smoothed" + COV,
         ),
-        "Surface only the lab filter's band is too wide (coverage 0.995-1.0); a smaller torque "
+        "Surface only the lab filter's band is too wide (coverage 0.97-1.0); a smaller torque "
         "modelling error narrows the real-time band but makes the smoother overconfident "
         "(model_error 0.03: 0.65-0.74), so its settings are yet to be chosen from the rig. "
-        "Fused, the lab estimate is worse than surface only: 1.7-4.8 % on the tuning seeds, "
-        "the worst where a consistency re-initialization in mid-cycle restarted the filter "
-        "from rest or steady rotation, from which the lab rig recovers slowly; but not all of "
-        "it is that (held-out puc-none-s2: 3.0 % with none), the cause is not found yet.",
+        "Fused, the lab estimate is worse than surface only (2.4-6.1 % on the tuning seeds, "
+        "coverage 0.54-0.71). It is sensitive to a few milliseconds of the downhole clock "
+        "(one acquisition, so 0 s; found +1 to +6 ms), but with the clock at 0 s it is still "
+        "off (puc-none-s1: 1.9 %, coverage 0.82); the cause is not found yet.",
     ),
 )
 
