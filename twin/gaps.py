@@ -32,12 +32,18 @@ def gap_bound_s(stick_slip_period_s: float | None) -> float:
     return max(GAP_FLOOR_S, GAP_PERIODS * stick_slip_period_s)
 
 
+def stick_slip_period_s(first_mode_hz: float) -> float:
+    """The stick-slip period (s) of a string whose first top-fixed mode is
+    ``first_mode_hz`` (> 0): ``STICK_SLIP_PER_MODE_PERIOD`` periods of that mode."""
+    return STICK_SLIP_PER_MODE_PERIOD / first_mode_hz
+
+
 def string_gap_bound_s(first_mode_hz: float) -> float:
     """The gap bound of a string whose first top-fixed mode is ``first_mode_hz`` (0: none,
     the floor): ``GAP_PERIODS`` of the stick-slip period it shows."""
     if not first_mode_hz > 0:
         return gap_bound_s(None)
-    return gap_bound_s(STICK_SLIP_PER_MODE_PERIOD / first_mode_hz)
+    return gap_bound_s(stick_slip_period_s(first_mode_hz))
 
 
 @dataclass(frozen=True)

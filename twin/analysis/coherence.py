@@ -13,7 +13,7 @@ is swung by the string), which a model that imposes the measured top speed gets 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,13 +38,7 @@ class PhaseCarried:
     harmonic_coherence: float
 
     def to_dict(self) -> dict[str, float]:
-        return {
-            "frequency_hz": self.frequency_hz,
-            "coherence": self.coherence,
-            "gain": self.gain,
-            "phase_deg": self.phase_deg,
-            "harmonic_coherence": self.harmonic_coherence,
-        }
+        return asdict(self)
 
 
 def phase_carried(

@@ -21,12 +21,12 @@ samples anywhere). Drift (tens of ppm, a few ms over minutes) is not fitted.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from twin.estimate import EstimationError
-from twin.gaps import STICK_SLIP_PER_MODE_PERIOD
+from twin.gaps import stick_slip_period_s
 
 # The best shift's RMS difference must be below this fraction of the median over the
 # searched shifts: in stick-slip it is a few per cent of it, for a steady bit near 1.
@@ -56,23 +56,15 @@ class ClockFit:
         return self.contrast < MIN_CONTRAST and self.rmse_rpm <= MAX_MISFIT * self.tool_std_rpm
 
     def to_dict(self) -> dict[str, float | int | bool]:
-        return {
-            "offset_s": self.offset_s,
-            "rmse_rpm": self.rmse_rpm,
-            "tool_std_rpm": self.tool_std_rpm,
-            "contrast": self.contrast,
-            "half_range_s": self.half_range_s,
-            "n": self.n,
-            "resolved": self.resolved,
-        }
+        return {**asdict(self), "resolved": self.resolved}
 
 
 def search_half_range_s(first_mode_hz: float) -> float:
     """Half a stick-slip period of a string whose first top-fixed mode is ``first_mode_hz``
-    (``twin.gaps``: a cycle lasts ``STICK_SLIP_PER_MODE_PERIOD`` mode periods)."""
+    (``twin.gaps.stick_slip_period_s``)."""
     if not first_mode_hz > 0:
         raise EstimationError(f"first mode must be > 0 Hz, got {first_mode_hz!r}")
-    return 0.5 * STICK_SLIP_PER_MODE_PERIOD / first_mode_hz
+    return 0.5 * stick_slip_period_s(first_mode_hz)
 
 
 def fit_offset(

@@ -25,6 +25,7 @@ from replay.channels import (
     DOWNHOLE_TORQUE,
     DOWNHOLE_WOB,
     TOP_SPEED,
+    from_clock,
     modelled,
     top_speed_reference_rpm,
 )
@@ -92,19 +93,19 @@ def sensor_settings(settings: ScenarioSettings) -> dict[str, Any]:
     }
 
 
-def documents_sensors(log: Log) -> bool:
-    """Whether the log's scenario record says how it was measured."""
+def documented_sensors(log: Log) -> ScenarioSettings | None:
+    """How the log was measured, when its scenario record says it."""
     rec = scenario_of(log)
-    return rec is not None and rec.settings is not None
+    return None if rec is None else rec.settings
 
 
 def config_for_log(log: Log | CheckedLog, base: FilterConfig) -> FilterConfig:
     """``base`` with what the log says of its sensors: its scenario record's noise and
     clocks, else each measured channel's noise read off its record (``replay.noise``)."""
-    rec = scenario_of(log.log if isinstance(log, CheckedLog) else log)
-    if rec is None or rec.settings is None:
+    settings = documented_sensors(log.log if isinstance(log, CheckedLog) else log)
+    if settings is None:
         return replace(base, noise={**measured_noise(_checked(log)), **base.noise})
-    return with_sensor_settings(base, rec.settings)
+    return with_sensor_settings(base, settings)
 
 
 def measured_noise(log: CheckedLog) -> dict[str, float]:
@@ -469,8 +470,9 @@ def measure_downhole_clock(
     ref = run.smoothed or run.estimates
     ref_t = np.array([(e.t_ns - run.t0_ns) * 1e-9 for e in ref])
     ref_rpm = np.array([e.bit_rpm for e in ref])
-    own = np.array([m.t_ns for m in downhole], dtype=np.int64)
-    tool_t = (own - run.t0_ns) * 1e-9 / (1.0 + config.downhole_clock_drift_ppm * 1e-6)
+    own_s = np.array([m.t_ns - run.t0_ns for m in downhole], dtype=np.int64) * 1e-9
+    # the tool's stamps with the drift taken out, the offset left to the fit
+    tool_t = from_clock(own_s, 0.0, config.downhole_clock_drift_ppm)
     f1 = natural_frequencies(chain, "top_fixed", 1).frequencies_hz[0]
     fit = fit_offset(
         ref_t,
@@ -502,7 +504,7 @@ def downhole_clock(
         return DownholeClock(given_s, drift, GIVEN)
     if not (needed and _downhole_bit_speeds(log)):
         return None
-    if documents_sensors(log.log):
+    if documented_sensors(log.log) is not None:
         return DownholeClock(config.downhole_clock_offset_s, drift, SCENARIO)
     if log.log.metadata.get(META_IMPORT, {}).get(IMPORT_CLOCK) == ONE_TIME_AXIS:
         return DownholeClock(0.0, 0.0, ONE_ACQUISITION)
@@ -516,6 +518,7 @@ def with_clock(config: FilterConfig, clock: DownholeClock) -> FilterConfig:
     return replace(
         config,
         downhole_clock_offset_s=clock.offset_s,
+        downhole_clock_drift_ppm=clock.drift_ppm,
         reorder_window_s=config.reorder_window_s + max(clock.offset_s, 0.0),
     )
 
