@@ -473,6 +473,30 @@ def record_result(request: pytest.FixtureRequest) -> Callable[..., None]:
     return record
 
 
+UFRJ_MAT = Path(__file__).resolve().parents[2] / "shared" / "data" / "ufrj" / "175_completo_1.mat"
+
+
+@pytest.fixture(scope="session")
+def ufrj_mat() -> Path:
+    """The UFRJ lab log (``../shared/data/ufrj``, Real et al. 2018); a test that asks for it
+    is skipped where it is not on the machine."""
+    if not UFRJ_MAT.exists():
+        pytest.skip(f"{UFRJ_MAT} is not on this machine")
+    return UFRJ_MAT
+
+
+@pytest.fixture(scope="session")
+def ufrj_log(
+    ufrj_mat: Path,
+    twin: Callable[..., subprocess.CompletedProcess[str]],
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Path:
+    """The UFRJ lab log imported by ``twin import ufrj``, once per session."""
+    out = tmp_path_factory.mktemp("ufrj") / "ufrj.mcap"
+    twin("import", "ufrj", str(ufrj_mat), "--out", str(out))
+    return out
+
+
 @pytest.fixture(scope="session")
 def corpus_log(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> Callable[[Case], Path]:
     """``corpus_log(case)``: the foreign corpus case's imported MCAP log, built once per

@@ -16,8 +16,6 @@ from replay.repair import keep_integral
 from twin.analysis.coherence import phase_carried
 from twin.errors import TwinError
 
-REPO = Path(__file__).resolve().parents[2]
-MAT = REPO / ".." / "shared" / "data" / "ufrj" / "175_completo_1.mat"
 RATE_HZ = 200.0
 
 
@@ -48,11 +46,9 @@ def test_a_record_too_short_for_the_band_is_refused() -> None:
 
 
 def test_the_ufrj_motor_speed_carries_the_stick_slip_phase(
-    record_result: Callable[..., None],
+    ufrj_mat: Path, record_result: Callable[..., None]
 ) -> None:
-    if not MAT.exists():
-        pytest.skip(f"{MAT} is not on this machine")
-    ch = load_channels(MAT)
+    ch = load_channels(ufrj_mat)
     t = ch["t_s"]
     # the motor speed's glitches are not motion: repaired keeping the angle, as imported
     top = keep_integral(t, ch["top_rpm"], spike_mask(ch["top_rpm"], t))

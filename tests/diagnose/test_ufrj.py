@@ -8,20 +8,7 @@ import json
 import re
 from pathlib import Path
 
-import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-MAT = REPO / ".." / "shared" / "data" / "ufrj" / "175_completo_1.mat"
-DOCS = REPO / "docs" / "diagnosis"
-
-
-@pytest.fixture(scope="module")
-def ufrj_log(twin, tmp_path_factory) -> Path:
-    if not MAT.exists():
-        pytest.skip(f"{MAT} is not on this machine")
-    out = tmp_path_factory.mktemp("ufrj") / "ufrj.mcap"
-    twin("import", "ufrj", str(MAT), "--out", str(out))
-    return out
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "diagnosis"
 
 
 def test_calibrate_on_one_window_diagnose_on_another(ufrj_log, twin, tmp_path) -> None:

@@ -16,9 +16,7 @@ from twin.data import model_path
 from twin.generator import GenerateSettings, generate
 
 MODEL = str(model_path("field-model1"))
-REPO = Path(__file__).resolve().parents[2]
-UFRJ = REPO / ".." / "shared" / "data" / "ufrj" / "175_completo_1.mat"
-UFRJ_DOCS = REPO / "docs" / "diagnosis"
+UFRJ_DOCS = Path(__file__).resolve().parents[2] / "docs" / "diagnosis"
 
 
 @pytest.fixture(scope="module")
@@ -121,15 +119,12 @@ def test_a_run_without_weight_on_bit_is_an_error_that_says_how_to_give_it(
 
 
 def test_the_ufrj_import_is_scored_surface_only_against_its_downhole_stream(
-    twin: Callable[..., Any], tmp_path: Path, record_result: Callable[..., None]
+    twin: Callable[..., Any], ufrj_log: Path, record_result: Callable[..., None]
 ) -> None:
     """The one real log: one acquisition (the import says so), the weight on bit only
     downhole, so a surface-only run is given it; scored against the withheld stream with
     the baselines beside."""
-    if not UFRJ.exists():
-        pytest.skip(f"{UFRJ} is not on this machine")
-    log = tmp_path / "ufrj.mcap"
-    twin("import", "ufrj", str(UFRJ), "--out", str(log))
+    log = ufrj_log
     rig, model = UFRJ_DOCS / "ufrj-rig.yaml", UFRJ_DOCS / "ufrj-tanh.yaml"
     args = ("estimate", str(log), "--rig", str(rig), "--model", str(model), "--no-downhole")
     scores = json.loads(twin(*args, "--wob", "550", "--score").stdout)

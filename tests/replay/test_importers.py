@@ -18,7 +18,6 @@ from twin.cli import main
 from twin.data import rig_path
 from twin.rig import rig_metadata
 
-UFRJ = Path(__file__).resolve().parents[3] / "shared" / "data" / "ufrj" / "175_completo_1.mat"
 KFT_LBF_NM = 1355.8179483314004
 KLBF_N = 4448.2216152605
 
@@ -184,11 +183,10 @@ def test_spike_mask_flags_only_short_negative_runs() -> None:
     assert mask[100:110].all() and mask.sum() == 10
 
 
-@pytest.mark.skipif(not UFRJ.exists(), reason=f"UFRJ lab log not present at {UFRJ}")
-def test_ufrj_import_keeps_and_flags_the_glitches(tmp_path: Path) -> None:
+def test_ufrj_import_keeps_and_flags_the_glitches(tmp_path: Path, ufrj_mat: Path) -> None:
     out = tmp_path / "ufrj.mcap"
-    summary = import_ufrj(UFRJ, out, t0_ns=0)
-    ch = load_channels(UFRJ)
+    summary = import_ufrj(ufrj_mat, out, t0_ns=0)
+    ch = load_channels(ufrj_mat)
     n = ch["t_s"].size
     assert n == 59000
     assert summary.written == {"surface": n, "downhole": n}

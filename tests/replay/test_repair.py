@@ -11,8 +11,6 @@ from replay import ReplayError
 from replay.importers.ufrj import load_channels, spike_mask
 from replay.repair import keep_integral
 
-UFRJ = Path(__file__).resolve().parents[3] / "shared" / "data" / "ufrj" / "175_completo_1.mat"
-
 
 def test_a_dip_is_spread_over_the_smallest_window_that_keeps_the_angle() -> None:
     t = np.arange(200) * 1e-3
@@ -44,9 +42,9 @@ def test_a_record_that_never_reaches_the_floor_takes_its_mean() -> None:
         keep_integral(t, y, np.zeros(9, dtype=bool))
 
 
-def test_the_ufrj_top_speed_keeps_the_bit_s_mean_speed() -> None:
+def test_the_ufrj_top_speed_keeps_the_bit_s_mean_speed(ufrj_mat: Path) -> None:
     # over the whole log the bit turns as far as the top: the glitches carry real angle
-    ch = load_channels(UFRJ)
+    ch = load_channels(ufrj_mat)
     bad = spike_mask(ch["top_rpm"], ch["t_s"])
     fixed = keep_integral(ch["t_s"], ch["top_rpm"], bad)
     dt = np.diff(ch["t_s"])
