@@ -110,6 +110,15 @@ def sign(x: float) -> float:
     return math.copysign(1.0, x) if x != 0.0 else 0.0
 
 
+class KernelSpec(NamedTuple):
+    """How the compiled simulator (``twin.sim.kernel``) evaluates a law or an effect: the
+    name of its compiled form there and the parameters in that form's order. The compiled
+    form calls the same module-level formula functions as the class's own methods."""
+
+    name: str
+    params: tuple[float, ...]
+
+
 @dataclass(frozen=True)
 class Range:
     """The physical range of one parameter, its source, and where the diagnosis searches it.
@@ -230,6 +239,10 @@ class LawBase(ParamsMixin):
     def advance(self, ctx: BitContext, omega_new_rad_s: float, z: State, dt_s: float) -> State:
         return z
 
+    def kernel_spec(self) -> KernelSpec | None:
+        """The compiled form of this law, or None: the simulator then steps in Python."""
+        return None
+
 
 class EffectBase(ParamsMixin):
     """Identity defaults for every effect hook."""
@@ -272,6 +285,11 @@ class EffectBase(ParamsMixin):
 
     def advance(self, ctx: BitContext, omega_new_rad_s: float, z: State, dt_s: float) -> State:
         return z
+
+    def kernel_spec(self) -> KernelSpec | None:
+        """The compiled form of this effect's per-step hooks (``wob_n``, the bit torques,
+        ``node_torques_nm``), or None: the simulator then steps in Python."""
+        return None
 
     def overrides(self, hook: str) -> bool:
         """Whether this effect changes ``hook`` (so the simulator can skip identity calls)."""

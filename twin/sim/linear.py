@@ -51,6 +51,22 @@ class LinearString:
     def n_states(self) -> int:
         return int(self.a.shape[0])
 
+    @property
+    def node_index(self) -> np.ndarray:
+        """Per node, the index of its speed in x; -1 where the speed is the top input u."""
+        index = np.full(self.n_nodes, -1, dtype=np.int64)
+        rows, cols = np.nonzero(self.omega_x)
+        index[rows] = cols
+        return index
+
+    def node_speeds(self, xs: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Node speeds (records x nodes) of states ``xs`` (records x n) and inputs ``u``: the
+        map ``omega_x``, ``omega_u``, taken by index (both are selections)."""
+        index = self.node_index
+        speeds = xs[:, np.maximum(index, 0)]
+        speeds[:, index < 0] = u[:, None]
+        return speeds
+
 
 def top_mode_for(top_boundary: str, pi_gains: tuple[float, float] | None) -> str:
     if top_boundary == "measured_torque":

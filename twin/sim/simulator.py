@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -44,6 +44,43 @@ MAX_STEP_S = 1.0
 # No run longer than this fits MAX_RECORD_BYTES, even at the coarsest step and with the
 # smallest model (two states: 9 words a step), so a flag asking for more is refused at once.
 MAX_DURATION_S = MAX_RECORD_BYTES / (8 * 9) * MAX_STEP_S
+
+
+def probe_rad_s(w0: float) -> float:
+    """The speed step of the kinetic torque's finite-difference slope about ``w0``."""
+    return max(1e-6, 1e-4 * abs(w0))
+
+
+def clipped_slope(t0: float, t1: float, sgn: float, h: float, b: float) -> float:
+    """The slope (t1 - t0) / h in the direction ``sgn``, clipped at -1/(2b) so the implicit
+    step stays solvable on steep weakening (module doc)."""
+    return max(-0.5 / b, (t1 - t0) * sgn / h)
+
+
+def implicit_slip(
+    w_free: float,
+    b: float,
+    t_hold: float,
+    t_static: float,
+    sgn: float,
+    w0: float,
+    t0: float,
+    slope: float,
+) -> tuple[float, float]:
+    """The slipping step (module doc): bit torque held over the step and bit speed at its
+    end, from the free prediction ``w_free``, the sensitivity ``b``, the hold and static
+    torques and the kinetic torque linearized about ``w0`` in the direction ``sgn``; a slip
+    that would carry the bit through zero ends in stick when the rock can hold it."""
+    bs = b * slope
+    theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
+    w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
+    torque = t0 + theta * slope * (w_new - w0)
+    if w_new * sgn <= 0.0:
+        if abs(t_hold) <= t_static:
+            return t_hold, 0.0
+        torque = math.copysign(t_static, t_hold)
+        w_new = w_free - b * torque
+    return torque, w_new
 
 
 @dataclass(frozen=True)
@@ -251,8 +288,8 @@ class Stepper:
         self.hooks = _Hooks.of(self.effects)
         self.bit = _Bit(model, self.hooks)
         self.disc = discretize(self.lin, dt_s, with_nodes=bool(self.hooks.nodes))
-        self._b = -float(self.disc.g_tob[self.lin.bit_index])
-        self._band = float(model.law.stick_band_rad_s)
+        self.bit_gain = -float(self.disc.g_tob[self.lin.bit_index])
+        self.stick_band_rad_s = float(model.law.stick_band_rad_s)
         self._stateful = bool(self.hooks.stateful) or model.law.state_size > 0
         self._bit_depth_m = chain.bit_depth_m
 
@@ -338,9 +375,9 @@ class Stepper:
     ) -> tuple[float, float, float, float]:
         """Kinetic torque about ``w0`` in the direction ``sgn``: (sgn, w0, T0, slope)."""
         t0 = self.bit.kinetic(ctx, w0, s.z_law, s.z_eff)
-        h = max(1e-6, 1e-4 * abs(w0))
+        h = probe_rad_s(w0)
         t1 = self.bit.kinetic(ctx, w0 + sgn * h, s.z_law, s.z_eff)
-        return sgn, w0, t0, max(-0.5 / self._b, (t1 - t0) * sgn / h)
+        return sgn, w0, t0, clipped_slope(t0, t1, sgn, h, self.bit_gain)
 
     def bit_torque(
         self, s: StringState, w_free: float, t_s: float, wob_n: float, law: BitLaw | None = None
@@ -349,7 +386,7 @@ class Stepper:
         the free prediction ``w_free`` of the bit speed (module doc: hold, implicit slip).
         ``law``: the step's ``bit_law`` when the caller has it (a filter's Jacobian takes
         several free predictions from one start)."""
-        b = self._b
+        b = self.bit_gain
         if law is None:
             law = self.bit_law(s, t_s, wob_n)
         ctx, t_static = law.ctx, law.t_static
@@ -360,16 +397,8 @@ class Stepper:
             sgn, w0, t0, slope = law.slip
         else:  # breaking away: the hold torque gives the direction
             sgn = math.copysign(1.0, t_hold)
-            sgn, w0, t0, slope = self._linearized(ctx, sgn, sgn * self._band, s)
-        bs = b * slope
-        theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
-        w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
-        torque = t0 + theta * slope * (w_new - w0)
-        if w_new * sgn <= 0.0:
-            if abs(t_hold) <= t_static:
-                return t_hold, 0.0, ctx
-            torque = math.copysign(t_static, t_hold)
-            w_new = w_free - b * torque
+            sgn, w0, t0, slope = self._linearized(ctx, sgn, sgn * self.stick_band_rad_s, s)
+        torque, w_new = implicit_slip(w_free, b, t_hold, t_static, sgn, w0, t0, slope)
         return torque, w_new, ctx
 
     def step(
@@ -414,8 +443,15 @@ def simulate(
     dt_s: float = 0.005,
     start: str = "rest",
     record_every: int = 1,
+    compiled: bool | None = None,
 ) -> SimResult:
-    """Run ``model`` on ``chain`` under ``drive`` for ``duration_s`` with a fixed step."""
+    """Run ``model`` on ``chain`` under ``drive`` for ``duration_s`` with a fixed step.
+
+    ``compiled``: step in the compiled loop (``twin.sim.kernel``), which every part of the
+    model must have a form for; False steps in Python (the reference the compiled loop is
+    tested against); None (default) compiles where it can and otherwise steps in Python
+    with a one-line notice naming the part.
+    """
     if start not in STARTS:
         raise SimulationError(f"start must be one of {', '.join(STARTS)}, got {start!r}")
     if not (duration_s > 0 and math.isfinite(duration_s)):
@@ -462,18 +498,25 @@ def simulate(
         state.stuck,
         0.0,
     )
-    step = stepper.step
-    u_list = u.tolist()
-    wob_list = wob.tolist()
-    for k in range(n_steps):
-        state, out = step(state, k * dt_s, u_list[k], u_list[k + 1], wob_list[k])
-        if (k + 1) % record_every == 0:
-            r = (k + 1) // record_every
-            xs[r] = state.x
-            tob_rec[r] = out.tob_nm
-            wob_rec[r] = out.wob_n
-            stick_rec[r] = state.stuck
-            phi_rec[r] = state.phi_bit_rad
+    program = _program(stepper, compiled)
+    if program is not None:
+        from twin.sim import kernel
+
+        records = (xs, tob_rec, wob_rec, stick_rec, phi_rec)
+        kernel.run_program(stepper, program, u, wob, record_every, state, records)
+    else:
+        step = stepper.step
+        u_list = u.tolist()
+        wob_list = wob.tolist()
+        for k in range(n_steps):
+            state, out = step(state, k * dt_s, u_list[k], u_list[k + 1], wob_list[k])
+            if (k + 1) % record_every == 0:
+                r = (k + 1) // record_every
+                xs[r] = state.x
+                tob_rec[r] = out.tob_nm
+                wob_rec[r] = out.wob_n
+                stick_rec[r] = state.stuck
+                phi_rec[r] = state.phi_bit_rad
     if not np.all(np.isfinite(xs)):
         raise SimulationError("simulation produced a non-finite state")
     idx = np.arange(n_rec) * record_every
@@ -494,6 +537,22 @@ def simulate(
     )
 
 
+def _program(stepper: Stepper, compiled: bool | None) -> Any:
+    """The compiled program of the run (``twin.sim.kernel.Program``), or None to step in
+    Python. The kernel module is imported only here: numba costs a third of a second to
+    import, which commands that never simulate should not pay."""
+    if compiled is False:
+        return None
+    from twin.sim import kernel
+
+    program, missing = kernel.program_for(stepper)
+    if program is None:
+        if compiled:
+            raise SimulationError(f"{missing} has no compiled form; run with compiled=False")
+        kernel.notice_fallback(missing)
+    return program
+
+
 def _result(
     chain: LumpedChain,
     lin: LinearString,
@@ -510,7 +569,7 @@ def _result(
     effect_names: tuple[str, ...],
 ) -> SimResult:
     u = u_all[idx]
-    omega_nodes = xs @ lin.omega_x.T + np.outer(u, lin.omega_u)
+    omega_nodes = lin.node_speeds(xs, u)
     c = chain.damping_matrix_nms_rad
     k = chain.stiffness_nm_rad
     tw = lin.twist_index

@@ -6,7 +6,12 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State
+from twin.physics.base import EFFECTS, BitContext, EffectBase, KernelSpec, Range, Ranges, State
+
+
+def lobed_wob_n(n: float, a: float, phase_rad: float, wob_n: float, phi_rad: float) -> float:
+    """WOB = F_0 (1 + a sin(n phi + phase)) (seed 002 Eq. 26, class docstring)."""
+    return wob_n * (1.0 + a * math.sin(n * phi_rad + phase_rad))
 
 
 @EFFECTS.register("bit_lobes")
@@ -40,4 +45,7 @@ class BitLobes(EffectBase):
         return []
 
     def wob_n(self, ctx: BitContext, z: State) -> float:
-        return ctx.wob_n * (1.0 + self.a * math.sin(self.n * ctx.phi_rad + self.phase_rad))
+        return lobed_wob_n(self.n, self.a, self.phase_rad, ctx.wob_n, ctx.phi_rad)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("bit_lobes", (float(self.n), self.a, self.phase_rad))

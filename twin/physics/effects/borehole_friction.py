@@ -8,8 +8,14 @@ from typing import Any, ClassVar
 import numpy as np
 
 from twin.errors import SimulationError
-from twin.physics.base import EFFECTS, EffectBase, Range, Ranges, State, above, at_least
+from twin.physics.base import EFFECTS, EffectBase, KernelSpec, Range, Ranges, State, above, at_least
 from twin.physics.effects._along_string import DEPTH, interval_lengths_m, interval_problems
+
+
+def node_friction_nm(peak_nm: Any, omega_rad_s: Any, w_reg: float) -> Any:
+    """T_i = peak_i * tanh(w_i / w_reg), peak_i = mu N_i r_contact (class docstring); on
+    arrays of nodes or on one node."""
+    return peak_nm * np.tanh(omega_rad_s / w_reg)
 
 
 @EFFECTS.register("borehole_friction")
@@ -95,4 +101,8 @@ class BoundBoreholeFriction(BoreholeFriction):
                 f"{self.name}: got {omega_rad_s.shape[0]} node speeds for a rig of "
                 f"{self.peak_nm.size} nodes"
             )
-        return self.peak_nm * np.tanh(omega_rad_s / self.w_reg)
+        return node_friction_nm(self.peak_nm, omega_rad_s, self.w_reg)
+
+    def kernel_spec(self) -> KernelSpec:
+        """(w_reg, the peak torque of every node)."""
+        return KernelSpec("borehole_friction", (self.w_reg, *self.peak_nm.tolist()))

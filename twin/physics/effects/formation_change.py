@@ -5,8 +5,33 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, Ranges, State, above, at_least
+from twin.physics.base import (
+    EFFECTS,
+    BitContext,
+    EffectBase,
+    KernelSpec,
+    Ranges,
+    State,
+    above,
+    at_least,
+)
 from twin.physics.effects._along_string import DEPTH
+
+
+def friction_scale(
+    t_change_s: float,
+    mu_scale: float,
+    depth_m: float,
+    transition_s: float,
+    t_s: float,
+    bit_depth_m: float,
+) -> float:
+    """1 + (mu_scale - 1) * smoothstep((t_s - t_change_s) / transition_s) once the bit is at
+    or below ``depth_m`` and past ``t_change_s``, else 1 (class docstring)."""
+    if bit_depth_m < depth_m or t_s < t_change_s:
+        return 1.0
+    x = 1.0 if transition_s == 0.0 else min(1.0, (t_s - t_change_s) / transition_s)
+    return 1.0 + (mu_scale - 1.0) * x * x * (3.0 - 2.0 * x)
 
 
 @EFFECTS.register("formation_change")
@@ -40,10 +65,9 @@ class FormationChange(EffectBase):
 
     def scale(self, ctx: BitContext) -> float:
         """Factor on the bit-rock torque in context ``ctx``."""
-        if ctx.depth_m < self.depth_m or ctx.t_s < self.t:
-            return 1.0
-        x = 1.0 if self.transition_s == 0.0 else min(1.0, (ctx.t_s - self.t) / self.transition_s)
-        return 1.0 + (self.mu_scale - 1.0) * x * x * (3.0 - 2.0 * x)
+        return friction_scale(
+            self.t, self.mu_scale, self.depth_m, self.transition_s, ctx.t_s, ctx.depth_m
+        )
 
     def static_torque_nm(self, ctx: BitContext, static_nm: float, z: State) -> float:
         return static_nm * self.scale(ctx)
@@ -52,3 +76,8 @@ class FormationChange(EffectBase):
         self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
     ) -> float:
         return kinetic_nm * self.scale(ctx)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec(
+            "formation_change", (self.t, self.mu_scale, self.depth_m, self.transition_s)
+        )

@@ -6,7 +6,30 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State, above, sign
+from twin.physics.base import (
+    EFFECTS,
+    BitContext,
+    EffectBase,
+    KernelSpec,
+    Range,
+    Ranges,
+    State,
+    above,
+    sign,
+)
+
+
+def peak_nm(delta_mu: float, wob_n: float, radius_m: float) -> float:
+    """The excess breakaway torque delta_mu * WOB * R_b (class docstring)."""
+    return delta_mu * wob_n * radius_m
+
+
+def excess_kinetic_nm(
+    delta_mu: float, omega_s: float, wob_n: float, radius_m: float, omega_rad_s: float
+) -> float:
+    """The excess sliding torque delta_mu * WOB * R_b * exp(-|w| / omega_s) * sign(w)."""
+    decay = math.exp(-abs(omega_rad_s) / omega_s)
+    return peak_nm(delta_mu, wob_n, radius_m) * decay * sign(omega_rad_s)
 
 
 @EFFECTS.register("stribeck")
@@ -44,14 +67,16 @@ class Stribeck(EffectBase):
 
     INVALID = ({"delta_mu": -0.1}, {"delta_mu": 1.5}, {"omega_s": 0.0}, {"omega_s": -1.0})
 
-    def _peak_nm(self, ctx: BitContext) -> float:
-        return self.delta_mu * ctx.wob_n * ctx.radius_m
-
     def static_torque_nm(self, ctx: BitContext, static_nm: float, z: State) -> float:
-        return static_nm + self._peak_nm(ctx)
+        return static_nm + peak_nm(self.delta_mu, ctx.wob_n, ctx.radius_m)
 
     def kinetic_torque_nm(
         self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
     ) -> float:
-        decay = math.exp(-abs(omega_rad_s) / self.omega_s)
-        return kinetic_nm + self._peak_nm(ctx) * decay * sign(omega_rad_s)
+        excess = excess_kinetic_nm(
+            self.delta_mu, self.omega_s, ctx.wob_n, ctx.radius_m, omega_rad_s
+        )
+        return kinetic_nm + excess
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("stribeck", (self.delta_mu, self.omega_s))

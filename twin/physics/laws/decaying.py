@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, Ranges, above
-from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
+from twin.physics.base import LAWS, Ranges, above
+from twin.physics.laws._dry_friction import DECAYING, GAMMA, DryFrictionLaw
 
 
 @LAWS.register("decaying")
@@ -38,5 +38,7 @@ class Decaying(DryFrictionLaw):
         {"band": -1e-4},
     )
 
-    def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
-        return 1.0 / (1.0 + self.gamma * abs(omega_rad_s))
+    SHAPE = DECAYING
+
+    def shape_params(self) -> tuple[float, float]:
+        return self.gamma, 0.0

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, Ranges, State, above, at_least
-from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
+from twin.physics.base import LAWS, Ranges, above, at_least
+from twin.physics.laws._dry_friction import EXPONENTIAL, GAMMA, DryFrictionLaw
 
 
 @LAWS.register("exp_decay")
@@ -54,9 +53,10 @@ class ExpDecay(DryFrictionLaw):
         {"band": 0.0},
     )
 
-    def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
-        return math.exp(-self.gamma * abs(omega_rad_s))
+    SHAPE = EXPONENTIAL
 
-    def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        friction = DryFrictionLaw.kinetic_torque_nm(self, ctx, omega_rad_s, z)
-        return friction + self.c_b * omega_rad_s
+    def shape_params(self) -> tuple[float, float]:
+        return self.gamma, 0.0
+
+    def viscous_nms_rad(self) -> float:
+        return self.c_b

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
-from twin.physics.base import LAWS, BitContext, LawBase, Ranges, State, above, sign
+from twin.physics.base import LAWS, BitContext, KernelSpec, LawBase, Ranges, State, above, sign
 
 # Seed 000 Eq. 5, TOB in klbf.ft and DRPM in rev/min. The seed lists a6 twice; the second,
 # the cubic coefficient, is a7.
@@ -24,6 +24,17 @@ def curve_klbf_ft(drpm: float) -> float:
     if d <= KNEE2_RPM:
         return A2 + A3 * d
     return A4 + d * (A5 + d * (A6 + d * A7))
+
+
+def static_nm(scale: float, wob_ref: float, wob_n: float) -> float:
+    """Breakaway torque: the curve at rest, scaled by WOB (class docstring)."""
+    return scale * wob_n / wob_ref * NM_PER_KLBF_FT * A0
+
+
+def kinetic_nm(scale: float, wob_ref: float, wob_n: float, omega_rad_s: float) -> float:
+    """Sliding torque of Eq. 5 at bit speed ``omega_rad_s`` (class docstring)."""
+    drpm = abs(omega_rad_s) / RAD_S_PER_RPM
+    return scale * wob_n / wob_ref * NM_PER_KLBF_FT * curve_klbf_ft(drpm) * sign(omega_rad_s)
 
 
 @LAWS.register("field_piecewise")
@@ -58,12 +69,11 @@ class FieldPiecewise(LawBase):
         {"scale": -1.0},
     )
 
-    def _factor_nm_per_klbf_ft(self, ctx: BitContext) -> float:
-        return self.scale * ctx.wob_n / self.wob_ref * NM_PER_KLBF_FT
-
     def static_torque_nm(self, ctx: BitContext, z: State) -> float:
-        return self._factor_nm_per_klbf_ft(ctx) * A0
+        return static_nm(self.scale, self.wob_ref, ctx.wob_n)
 
     def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        drpm = abs(omega_rad_s) / RAD_S_PER_RPM
-        return self._factor_nm_per_klbf_ft(ctx) * curve_klbf_ft(drpm) * sign(omega_rad_s)
+        return kinetic_nm(self.scale, self.wob_ref, ctx.wob_n, omega_rad_s)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("field_piecewise", (self.scale, self.wob_ref))

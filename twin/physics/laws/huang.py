@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, Ranges, State, above, sign
-from twin.physics.laws._dry_friction import GAMMA, DryFrictionLaw
+from twin.physics.base import LAWS, Ranges, above
+from twin.physics.laws._dry_friction import EXPONENTIAL, GAMMA, DryFrictionLaw
 
 
 @LAWS.register("huang")
@@ -66,16 +65,10 @@ class Huang(DryFrictionLaw):
             bad.append(("blades", self.blades, "must be a whole number >= 1"))
         return bad
 
-    def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
-        return math.exp(-self.gamma * abs(omega_rad_s))
+    SHAPE = EXPONENTIAL
 
-    def cutting_torque_nm(self, ctx: BitContext) -> float:
-        r_eq = 2.0 / 3.0 * ctx.radius_m
-        return 0.5 * self.specific_energy_pa * r_eq**2 * self.blades * self.depth_of_cut_m
+    def shape_params(self) -> tuple[float, float]:
+        return self.gamma, 0.0
 
-    def static_torque_nm(self, ctx: BitContext, z: State) -> float:
-        return self.cutting_torque_nm(ctx) + DryFrictionLaw.static_torque_nm(self, ctx, z)
-
-    def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        friction = DryFrictionLaw.kinetic_torque_nm(self, ctx, omega_rad_s, z)
-        return self.cutting_torque_nm(ctx) * sign(omega_rad_s) + friction
+    def cutting_params(self) -> tuple[float, float, float]:
+        return self.specific_energy_pa, float(self.blades), self.depth_of_cut_m

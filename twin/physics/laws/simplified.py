@@ -5,7 +5,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import LAWS, MU, BitContext, LawBase, Range, Ranges, State, above
+from twin.physics.base import (
+    LAWS,
+    MU,
+    BitContext,
+    KernelSpec,
+    LawBase,
+    Range,
+    Ranges,
+    State,
+    above,
+)
+
+
+def kinetic_nm(mu: float, k: float, wob_n: float, radius_m: float, omega_rad_s: float) -> float:
+    """T0 * 2*k*w / (w^2 + k^2), T0 = mu * WOB * R_b (class docstring)."""
+    return mu * wob_n * radius_m * 2.0 * k * omega_rad_s / (omega_rad_s**2 + k**2)
 
 
 @LAWS.register("simplified")
@@ -43,5 +58,7 @@ class Simplified(LawBase):
         return 0.0
 
     def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        peak = self.mu * ctx.wob_n * ctx.radius_m
-        return peak * 2.0 * self.k * omega_rad_s / (omega_rad_s**2 + self.k**2)
+        return kinetic_nm(self.mu, self.k, ctx.wob_n, ctx.radius_m, omega_rad_s)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("simplified", (self.mu, self.k))

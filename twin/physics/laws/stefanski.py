@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import LAWS, BitContext, Ranges, above, sign
-from twin.physics.laws._dry_friction import DryFrictionLaw
+from twin.physics.base import LAWS, Ranges, above
+from twin.physics.laws._dry_friction import STEFANSKI, DryFrictionLaw
 
 
 @LAWS.register("stefanski")
@@ -47,7 +46,7 @@ class Stefanski(DryFrictionLaw):
         {"mu_kinetic": 0.0},
     )
 
-    def shape(self, ctx: BitContext, omega_rad_s: float) -> float:
-        accel = ctx.alpha_rad_s2
-        decay = math.exp(-self.alpha1 * abs(omega_rad_s) / (abs(accel) + self.alpha2))
-        return decay * sign(omega_rad_s * accel)
+    SHAPE = STEFANSKI
+
+    def shape_params(self) -> tuple[float, float]:
+        return self.alpha1, self.alpha2

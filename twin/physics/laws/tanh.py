@@ -7,7 +7,17 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from replay.units import NM_PER_KLBF_FT, RAD_S_PER_RPM
-from twin.physics.base import LAWS, BitContext, LawBase, Ranges, State, above, at_least, sign
+from twin.physics.base import (
+    LAWS,
+    BitContext,
+    KernelSpec,
+    LawBase,
+    Ranges,
+    State,
+    above,
+    at_least,
+    sign,
+)
 
 
 def tanh_rational(
@@ -22,6 +32,13 @@ def tanh_rational(
     """tanh(b1*w) + gain * b2*|w|^b4*sign(w) / (1 + b3*|w|^b5): seed 002 Eq. 44 without b0."""
     x = abs(omega_rad_s)
     return math.tanh(b1 * omega_rad_s) + gain * b2 * x**b4 * sign(omega_rad_s) / (1.0 + b3 * x**b5)
+
+
+def kinetic_nm(
+    b0: float, b1: float, b2: float, b3: float, wob_ref: float, wob_n: float, omega_rad_s: float
+) -> float:
+    """Eq. 7 scaled by WOB (class docstring)."""
+    return b0 * wob_n / wob_ref * tanh_rational(omega_rad_s, b1, b2, b3)
 
 
 @LAWS.register("tanh")
@@ -69,5 +86,7 @@ class Tanh(LawBase):
         return 0.0
 
     def kinetic_torque_nm(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        curve = tanh_rational(omega_rad_s, self.b1, self.b2, self.b3)
-        return self.b0 * ctx.wob_n / self.wob_ref * curve
+        return kinetic_nm(self.b0, self.b1, self.b2, self.b3, self.wob_ref, ctx.wob_n, omega_rad_s)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("tanh", (self.b0, self.b1, self.b2, self.b3, self.wob_ref))
