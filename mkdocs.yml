@@ -27,6 +27,7 @@ nav:
   - Alerts: alerts.md
   - Diagnosis: diagnosis.md
   - Python API and exports: api.md
+  - Fleet batch runs: fleet.md
   - Foreign corpus: corpus.md
   - At the rig:
       - Feeding a rig: acquisition.md

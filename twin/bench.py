@@ -436,6 +436,72 @@ def bench_alerts() -> dict[str, Any]:
     }
 
 
+FLEET_LOGS = (2, 5, 10, 20)
+FLEET_WORKERS = (1, 2)
+FLEET_LOG_S = 10.0
+
+
+def fleet_logs(where: Any, n: int, duration_s: float = FLEET_LOG_S) -> list[Any]:
+    """``n`` field logs of ``duration_s`` (seeds 1..n) in the directory ``where``."""
+    from pathlib import Path
+
+    from twin.generator import GenerateSettings, generate
+
+    logs = [Path(where) / f"field-{seed:02d}.mcap" for seed in range(1, n + 1)]
+    for seed, log in enumerate(logs, 1):
+        generate(GenerateSettings("field", duration_s=duration_s, seed=seed), log)
+    return logs
+
+
+def estimate_batch(client: Any, logs: Any, out: Any) -> Any:
+    """``twin estimate`` (model 1) over ``logs`` on ``client``'s cluster: the ``Batch``."""
+    from twin.cli import build_parser
+    from twin.cli.estimate import FLEET
+    from twin.fleet import run_batch
+
+    argv = ["estimate", *map(str, logs), "--model", str(model_path("field-model1"))]
+    args = build_parser().parse_args([*argv, "--out", str(out)])
+    return run_batch(client, FLEET, args, logs, out)
+
+
+def bench_fleet(
+    counts: tuple[int, ...] = FLEET_LOGS,
+    workers: tuple[int, ...] = FLEET_WORKERS,
+    duration_s: float = FLEET_LOG_S,
+) -> list[dict[str, Any]]:
+    """How a batch's cost grows with its logs and workers: ``twin estimate`` over 2, 5, 10
+    and 20 field logs on a local cluster of 1 and 2 workers (started before the clock
+    runs). ``cpu_s`` is the sum of the tasks' CPU times, ``wall_s`` the batch's wall time;
+    ``efficiency`` is ``cpu_s / (workers * wall_s)``, 1 when every worker computes all the
+    time; ``busy`` the share of the workers' wall time spent in the tasks (``Batch.busy``),
+    which other work on the machine does not lower."""
+    import tempfile
+    from pathlib import Path
+
+    from twin.fleet import connect
+
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        logs = fleet_logs(Path(d), max(counts), duration_s)
+        for n_workers in workers:
+            with connect(None, n_workers) as client:
+                for n in counts:
+                    batch = estimate_batch(client, logs[:n], Path(d) / f"out-{n_workers}-{n}")
+                    rows.append(
+                        {
+                            "workers": n_workers,
+                            "logs": n,
+                            "log_s": duration_s,
+                            "failed": batch.failed,
+                            "cpu_s": batch.cpu_s,
+                            "wall_s": batch.wall_s,
+                            "efficiency": batch.cpu_s / (n_workers * batch.wall_s),
+                            "busy": batch.busy,
+                        }
+                    )
+    return rows
+
+
 if __name__ == "__main__":
     import sys
 

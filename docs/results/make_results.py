@@ -1,7 +1,7 @@
 """Measure the figures the docs quote and render them as the tables the pages include.
 
 ``make results`` runs ``twin modes`` and ``twin map`` on the seed 000 string,
-``twin bench --json`` and the acceptance tests with
+``twin bench --json``, ``twin bench --fleet`` and the acceptance tests with
 ``$DRILL_TWIN_RESULTS`` set (each test appends the figures it measured and accepted, see
 ``record_result`` in tests/conftest.py), keeps the JSON files in docs/results/ and writes one
 Markdown table per file beside them. ``--render`` only rewrites the tables from the JSON
@@ -392,6 +392,19 @@ def measured_inputs_md(rows: list[Row]) -> str:
     )(rows)
 
 
+BENCH_FLEET = rows_md(
+    [
+        ("workers", field("workers")),
+        ("logs", field("logs")),
+        ("tasks' CPU (s)", field("cpu_s")),
+        ("wall (s)", field("wall_s")),
+        ("wall / (CPU / workers)", lambda r: f"{r['workers'] * r['wall_s'] / r['cpu_s']:.2f}"),
+        ("workers in the tasks", lambda r: f"{100 * r['busy']:.0f} %"),
+        ("failed", field("failed")),
+    ]
+)
+
+
 FAULTS = rows_md(
     [
         ("fault", field("fault")),
@@ -416,6 +429,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "diagnose_hidden_effects": ("diagnose_hidden_effects", DIAGNOSE_HIDDEN_EFFECTS),
     "diagnose_no_hidden_effect": ("diagnose_no_hidden_effect", DIAGNOSE_NO_HIDDEN_EFFECT),
     "faults": ("faults", FAULTS),
+    "bench_fleet": ("bench_fleet", BENCH_FLEET),
     "wavesim_crosscheck": ("wavesim_crosscheck", WAVESIM_CROSSCHECK),
     "wavesim_imposed_speed": ("wavesim_imposed_speed", WAVESIM_IMPOSED_SPEED),
     "measured_inputs": ("measured_inputs", measured_inputs_md),
@@ -508,6 +522,11 @@ def measure_bench() -> None:
     keep("bench", twin("bench", "--json"), started)
 
 
+def measure_fleet() -> None:
+    started = stamp()
+    keep("bench_fleet", twin("bench", "--fleet"), started)
+
+
 def measure_tests(slow: bool, only: Sequence[str] = ()) -> int:
     """Run the acceptance tests (those of ``only`` when given) with the record on; return
     pytest's exit code."""
@@ -548,6 +567,7 @@ def main() -> None:
     ap.add_argument("--render", action="store_true", help="only rewrite the tables")
     ap.add_argument("--no-analysis", action="store_true", help="leave modes and maps out")
     ap.add_argument("--no-bench", action="store_true", help="leave the bench out")
+    ap.add_argument("--no-fleet", action="store_true", help="leave the fleet batches out")
     ap.add_argument("--no-tests", action="store_true", help="leave the acceptance tests out")
     ap.add_argument("--slow", action="store_true", help="the acceptance tests' extra seeds too")
     ap.add_argument(
@@ -560,6 +580,8 @@ def main() -> None:
             measure_analysis()
         if not args.no_bench:
             measure_bench()
+        if not args.no_fleet:
+            measure_fleet()
         if not args.no_tests:
             tests_code = measure_tests(args.slow, args.only)
     render()

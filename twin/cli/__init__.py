@@ -116,6 +116,22 @@ def add_zenoh_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default=None, help="Zenoh JSON5 configuration file")
 
 
+def add_fleet_options(p: argparse.ArgumentParser) -> None:
+    """``--scheduler`` and ``--workers``: where a batch of logs runs (``twin.fleet``)."""
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="a batch: the Dask scheduler to run on (default: a local cluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=bounded(COUNT, kind=int),
+        default=None,
+        help="a batch: processes of the local cluster (default: one per core)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twin", description="Digital twin of a rotating drill string (torsional dynamics)."

@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from twin.cli import DURATION_S, PERCENT, add_metrics_option, add_zenoh_options, bounded
+from twin.cli import (
+    DURATION_S,
+    PERCENT,
+    add_fleet_options,
+    add_metrics_option,
+    add_zenoh_options,
+    bounded,
+)
+from twin.fleet import Command, dispatch, is_batch
 from twin.physics.base import above, at_least
 
 if TYPE_CHECKING:
@@ -21,8 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rig-id", default=None, help="rig id of the key expressions (service)")
     add_zenoh_options(p)
     add_metrics_option(p)
-    p.add_argument("--offline", metavar="LOG.mcap", default=None, help="run on a log instead")
+    p.add_argument(
+        "--offline",
+        metavar="LOG.mcap",
+        nargs="+",
+        default=None,
+        help="run on a log instead; several, a directory or a glob: a batch, one result per "
+        "log under --out",
+    )
     p.add_argument("--estimates", metavar="EST.mcap", default=None, help="bit_state log")
+    p.add_argument("--out", default=None, help="a batch: the directory of its results")
     p.add_argument("--json", action="store_true", help="print the alert list as JSON")
     p.add_argument("--rig", default=None, help="rig YAML (bit radius; default: the log's)")
     p.add_argument("--map", default=None, help="stability map (twin map --out) for advice")
@@ -72,6 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0.05,
         help="formation CUSUM drift: relative change ignored (default 0.05)",
     )
+    add_fleet_options(p)
     p.set_defaults(func=run)
 
 
@@ -120,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
     from twin.alerts import AlertError
 
     if args.offline:
-        return _offline(args)
+        if args.out and not is_batch(args.offline):
+            raise AlertError("--out DIR is for a batch of logs: one log's alerts are printed")
+        return dispatch(FLEET, args)
     if not args.rig_id:
         raise AlertError("give --rig-id R for the service, or --offline LOG.mcap")
     from twin.alerts.service import serve
@@ -130,7 +149,10 @@ def run(args: argparse.Namespace) -> int:
     )
 
 
-def _offline(args: argparse.Namespace) -> int:
+def alerts_log(args: argparse.Namespace) -> dict[str, Any]:
+    """The command on the one log ``args.offline``: prints what it does; returns the
+    summary figures of a batch."""
+    from twin.alerts.node import FORMATION_CHANGE, STICK_SLIP
     from twin.alerts.offline import dumps, run_offline
 
     result = run_offline(args.offline, _config(args, None), args.estimates)
@@ -139,9 +161,19 @@ def _offline(args: argparse.Namespace) -> int:
         print(f"twin alerts: {args.offline}: {gap.describe(result.t0_ns)}", file=sys.stderr)
     if args.json:
         print(dumps(result))
-        return 0
-    for r in result.records:
-        clear = "active" if r["t_clear_s"] is None else f"{r['t_clear_s']:.2f} s"
-        ss = "" if r["ss_pct"] is None else f" SS {r['ss_pct']:.0f} % ({r['convention']})"
-        print(f"{r['kind']}: {r['t_raise_s']:.2f} s -> {clear}: {r['severity']}{ss}")
-    return 0
+    else:
+        for r in result.records:
+            clear = "active" if r["t_clear_s"] is None else f"{r['t_clear_s']:.2f} s"
+            ss = "" if r["ss_pct"] is None else f" SS {r['ss_pct']:.0f} % ({r['convention']})"
+            print(f"{r['kind']}: {r['t_raise_s']:.2f} s -> {clear}: {r['severity']}{ss}")
+    kinds = [r["kind"] for r in result.records]
+    peaks = [r["ss_pct"] for r in result.records if r["ss_pct"] is not None]
+    return {
+        STICK_SLIP: kinds.count(STICK_SLIP),
+        FORMATION_CHANGE: kinds.count(FORMATION_CHANGE),
+        "max_ss_pct": max(peaks, default=None),
+        "gaps": len(result.gaps),
+    }
+
+
+FLEET = Command("alerts", alerts_log, "offline", single_only=("estimates",))

@@ -5,17 +5,25 @@ from __future__ import annotations
 import argparse
 import json
 
-from twin.bench import run_all
+from twin.bench import bench_fleet, run_all
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="benchmark figures (simulator vs RK45 baseline, ...)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--quick", action="store_true", help="skip the slow baselines")
+    p.add_argument(
+        "--fleet",
+        action="store_true",
+        help="instead: a batch's cost against its logs and workers (JSON rows)",
+    )
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.fleet:
+        print(json.dumps(bench_fleet(), indent=1))
+        return 0
     figures = run_all(quick=args.quick)
     if args.json:
         print(json.dumps(figures, indent=1))

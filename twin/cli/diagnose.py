@@ -5,16 +5,23 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from replay.units import UNIT_SYSTEMS, describe_systems
-from twin.cli import COUNT, STEP_S, bounded
+from twin.cli import COUNT, STEP_S, add_fleet_options, bounded
+from twin.fleet import Command, dispatch
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "diagnose", help="compare a model with a log and find the missing physical effect"
     )
-    p.add_argument("log", help="MCAP log (twin generate, twin import, twin record)")
+    p.add_argument(
+        "log",
+        nargs="+",
+        help="MCAP log (twin generate, twin import, twin record); several, a directory or a "
+        "glob: a batch, one result directory per log under --out",
+    )
     p.add_argument("--model", required=True, help="model YAML")
     p.add_argument("--rig", default=None, help="rig YAML (default: the log's rig record)")
     p.add_argument("--out", required=True, help="directory for diagnosis.json and report.html")
@@ -39,7 +46,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--jobs",
         type=bounded(COUNT, kind=int),
         default=None,
-        help="processes fitting candidates in parallel (default: up to 2)",
+        help="processes fitting candidates in parallel (default: up to 2; a batch fits "
+        "each log in its worker)",
     )
     p.add_argument(
         "--units",
@@ -47,10 +55,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="si",
         help=f"units of the report's channel plots: {describe_systems()}; default si",
     )
+    add_fleet_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    return dispatch(FLEET, args)
+
+
+def diagnose_log(args: argparse.Namespace) -> dict[str, Any]:
+    """The command on the one log ``args.log``: prints and writes what it does; returns the
+    summary figures of a batch."""
     from twin.api import diagnose
 
     out = Path(args.out)
@@ -81,4 +96,12 @@ def run(args: argparse.Namespace) -> int:
             f"({r['reduction_pct_vs_base']:.0f} % below base)"
         )
     print(f"wrote {out / 'diagnosis.json'} and {out / 'report.html'}")
-    return 0
+    best = data["suggestions"][0] if data["suggestions"] else {}
+    return {"missing_effect": best.get("effect"), "reduction_pct": best.get("reduction_pct")}
+
+
+# A batch runs one log per worker process, and a worker's fit stays in it: the processes
+# of --jobs would compete with the other workers (and a Dask worker may not fork them).
+FLEET = Command(
+    "diagnose", diagnose_log, "log", out_name="", single_only=("jobs",), fixed={"jobs": 1}
+)

@@ -5,16 +5,28 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
-from twin.cli import ELEMENT_M, STEP_S, WOB_N, bounded
+from twin.cli import ELEMENT_M, STEP_S, WOB_N, add_fleet_options, bounded
+from twin.fleet import Command, dispatch
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("estimate", help="estimate the bit state over a log (offline twin)")
-    p.add_argument("log", help="MCAP log with surface (and downhole) topics")
+    p.add_argument(
+        "log",
+        nargs="+",
+        help="MCAP log with surface (and downhole) topics; several, a directory or a glob: "
+        "a batch, one result per log under --out",
+    )
     p.add_argument("--rig", default=None, help="rig YAML (default: the log's rig record)")
     p.add_argument("--model", required=True, help="model YAML (law and effects)")
-    p.add_argument("--out", default=None, help="MCAP file for bit_state, bit_state_smoothed")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="MCAP file for bit_state, bit_state_smoothed (a batch: a directory, one "
+        "estimates.mcap per log)",
+    )
     p.add_argument("--no-downhole", action="store_true", help="withhold the downhole stream")
     p.add_argument("--score", action="store_true", help="print JSON scores against truth")
     p.add_argument(
@@ -37,10 +49,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="downhole clock minus surface clock, s (default: the log's scenario record, "
         "else measured from the log)",
     )
+    add_fleet_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    return dispatch(FLEET, args)
+
+
+def estimate_log(args: argparse.Namespace) -> dict[str, Any]:
+    """The command on the one log ``args.log``: prints and writes what it does; returns the
+    summary figures of a batch."""
     from twin.api import estimate
 
     est = estimate(
@@ -65,4 +84,14 @@ def run(args: argparse.Namespace) -> int:
             f"{len(run_.estimates)} bit_state, {len(run_.smoothed)} bit_state_smoothed"
             + (f" written to {args.out}" if args.out else "")
         )
-    return 0
+    figures: dict[str, Any] = {
+        "bit_state": len(run_.estimates),
+        "bit_state_smoothed": len(run_.smoothed),
+        "gaps": len(run_.gaps),
+    }
+    if est.scores is not None:
+        figures["rmse_pct_of_srpm"] = est.scores["realtime"]["all"].get("bit_rpm_rmse_pct_of_srpm")
+    return figures
+
+
+FLEET = Command("estimate", estimate_log, "log", out_name="estimates.mcap")
