@@ -172,6 +172,20 @@ def test_diagnose_batch_writes_the_single_run_report_per_log(
             ["estimate", "{tmp}", "--model", MODEL, "--out", "{tmp}/o"],
             "holds no *.mcap file",
         ),
+        (
+            [
+                "alerts",
+                "--offline",
+                "{logs}",
+                "--out",
+                "{tmp}",
+                "--scheduler",
+                "x",
+                "--workers",
+                "2",
+            ],
+            "--workers sizes the local cluster",
+        ),
     ],
 )
 def test_a_batch_refuses_what_is_for_one_log(

@@ -306,6 +306,8 @@ def run_command(command: Command, args: argparse.Namespace) -> int:
         if getattr(args, name) is not None:
             flag = "--" + name.replace("_", "-")
             raise FleetError(f"{flag} is for one log, not a batch of {len(logs)}")
+    if args.scheduler is not None and args.workers is not None:
+        raise FleetError("--workers sizes the local cluster: the scheduler has its own workers")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise FleetError(f"--out {out}: a batch writes a directory, and this is a file")
