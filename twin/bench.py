@@ -1,16 +1,34 @@
 """``twin bench``: speed figures measured side by side in one run.
 
 Simulator: 60 s of the seed 000 string (52 elements) in full stick-slip (model 1 law,
-120 rpm, 244.2 kN, from rest). Accuracy is the RMS bit-speed error against the same exact
-scheme at a 20x finer step, in % of SRPM. The baseline is ``solve_ivp`` RK45 on the
-regularized law (the seeds' integrator), tightened until its error matches ours.
+120 rpm, 244.2 kN, from rest), run by each side of the comparison:
+
+* the project's variants of its fixed-step scheme (``PROJECT_VARIANTS``; exact matrix
+  exponential of the string, exact hold and implicit slip at the bit), at the 5 ms step;
+* its peers, ``solve_ivp`` on the same string with the bit law regularized as
+  T(w) tanh(|w| / eps) (seed 003_9ed0fe971ef462ea Eq. 4-2, ``twin.sim.reference``): LSODA
+  (Adams / BDF switching on stiffness) and Radau (implicit Runge-Kutta, order 5), both with
+  the ODE's analytic Jacobian, and RK45 (explicit, no Jacobian) for reference only.
+
+Accuracy is the RMS bit-speed error, in % of SRPM on the 10 ms output grid, against one
+reference: the project's unregularized model run by its own scheme at an 80x finer step
+(first order through the stick transitions, so its error is about its difference from
+the run at twice its step, reported as ``sim_reference_convergence_pct``). Each peer walks
+``PEER_LADDER`` from loose to tight and is timed at the first rung whose error is at most
+the first project variant's (matched accuracy), else at its most accurate rung
+(``*_matched_accuracy`` false). The regularization bounds how close a peer can come (its
+exact solution is about 37 % SRPM per rad/s of eps from the unregularized one), so eps
+narrows with the tolerance. Every side is run once to be scored, then ``repeat`` times to
+be timed (``_timed``), on one BLAS thread.
 """
 
 from __future__ import annotations
 
+import statistics
 import time
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -22,8 +40,8 @@ from replay.units import RAD_S_PER_RPM
 from twin.analysis.modes import natural_frequencies
 from twin.analysis.stick_slip import stick_slip_index_pct
 from twin.data import model_path, rig_path
-from twin.physics.model import load_model
-from twin.rig import load_rig
+from twin.physics.model import Model, load_model
+from twin.rig import LumpedChain, load_rig
 from twin.sim.reference import simulate_reference
 from twin.sim.simulator import Drive, SimResult, simulate
 
@@ -32,22 +50,66 @@ WOB_N = 244.2e3
 DURATION_S = 60.0
 DT_S = 0.005
 OUTPUT_DT_S = 0.01
-RK45_RTOLS = (1e-3, 1e-4, 1e-5, 1e-6)
+# DT_S / 20 and / 40 differ by 0.018 % SRPM, / 80 from / 40 by 0.015 %: beside the 0.8 % of
+# the 5 ms step, the reference's error is a few % of the errors it scores.
+REFERENCE_REFINEMENT = 80
+# (rtol, eps in rad/s) from loose to tight; atol = rtol * ATOL_PER_RTOL (rad/s, rad).
+PEER_LADDER = ((1e-3, 1e-2), (1e-4, 1e-2), (1e-5, 3e-3), (1e-6, 1e-3))
+ATOL_PER_RTOL = 1e-2
 
 
-def _best_time(fn: Callable[[], Any], repeat: int) -> tuple[float, float, Any]:
-    """Best wall time and best CPU time of this process over ``repeat`` calls.
+class SimulateFn(Protocol):
+    """A run of the project's fixed-step scheme, called as ``simulate``."""
 
-    CPU time is what "on one core" means and is not inflated by other work on the machine;
-    both are reported.
-    """
-    best_wall, best_cpu, out = float("inf"), float("inf"), None
+    def __call__(
+        self,
+        chain: LumpedChain,
+        model: Model,
+        drive: Drive,
+        *,
+        duration_s: float,
+        dt_s: float,
+        start: str,
+        record_every: int,
+    ) -> SimResult: ...
+
+
+# The project's implementations of its scheme, each a row of the bench. The first sets the
+# accuracy the peers must match and the CPU time the speedups divide by; its figures are
+# the ``sim_*`` keys, the others' ``sim_<name>_*``.
+PROJECT_VARIANTS: dict[str, SimulateFn] = {"numpy": simulate}
+# The peers: solve_ivp method and whether it gets the analytic Jacobian.
+PEERS: dict[str, tuple[str, bool]] = {
+    "lsoda": ("LSODA", True),
+    "radau": ("Radau", True),
+    "rk45": ("RK45", False),
+}
+
+
+@dataclass(frozen=True)
+class Timing:
+    """CPU (process) and wall time of ``repeat`` calls: best and median, in s."""
+
+    cpu_best_s: float
+    cpu_median_s: float
+    wall_best_s: float
+    wall_median_s: float
+
+
+def _timed(fn: Callable[[], Any], repeat: int) -> tuple[Timing, Any]:
+    """``repeat`` calls of ``fn`` timed alike (the last one's result): the same for every
+    side. CPU time is what "on one core" means and is not inflated by other work on the
+    machine; wall time is reported beside it."""
+    cpu: list[float] = []
+    wall: list[float] = []
+    out = None
     for _ in range(repeat):
         w0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best_cpu = min(best_cpu, time.process_time() - c0)
-        best_wall = min(best_wall, time.perf_counter() - w0)
-    return best_wall, best_cpu, out
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    timing = Timing(min(cpu), statistics.median(cpu), min(wall), statistics.median(wall))
+    return timing, out
 
 
 def _rms_pct(a: SimResult, ref: SimResult) -> float:
@@ -58,82 +120,160 @@ def _rms_pct(a: SimResult, ref: SimResult) -> float:
     return float(np.sqrt(np.mean(err**2)) / (SRPM_RPM * RAD_S_PER_RPM) * 100.0)
 
 
-def bench_simulator(repeat: int = 3, rk45: bool = True) -> dict[str, Any]:
-    """Simulator and RK45 baseline, both held to one BLAS thread: figures are on one core."""
+@dataclass(frozen=True)
+class Rung:
+    """One setting of a side: what it is (for the report) and the run."""
+
+    settings: dict[str, float]
+    run: Callable[[], SimResult]
+
+
+# A side's figures, in the JSON as ``<prefix>_<figure>`` (``sim_cpu_s``, ``lsoda_rtol``).
+SIDE_FIGURES = (
+    "rtol",
+    "regularization_rad_s",
+    "rms_error_vs_reference_pct",
+    "matched_accuracy",
+    "cpu_s",
+    "cpu_median_s",
+    "wall_s",
+    "wall_median_s",
+)
+
+
+def _score_and_time(
+    rungs: list[Rung], target_pct: float | None, reference: SimResult, repeat: int
+) -> tuple[dict[str, Any], SimResult]:
+    """Score the rungs in order against ``reference`` up to the first whose error is at most
+    ``target_pct`` (with none, the first rung), else take the most accurate; time that one.
+    Returns its row (settings, error, matched, times, the ladder walked) and its run."""
+    ladder: list[dict[str, float]] = []
+    for rung in rungs:
+        ladder.append({**rung.settings, "error_pct": _rms_pct(rung.run(), reference)})
+        if target_pct is None or ladder[-1]["error_pct"] <= target_pct:
+            break
+    matched = target_pct is None or ladder[-1]["error_pct"] <= target_pct
+    i = (
+        len(ladder) - 1
+        if matched
+        else min(range(len(ladder)), key=lambda k: ladder[k]["error_pct"])
+    )
+    timing, result = _timed(rungs[i].run, repeat)
+    row: dict[str, Any] = {
+        **rungs[i].settings,
+        "rms_error_vs_reference_pct": ladder[i]["error_pct"],
+        "cpu_s": timing.cpu_best_s,
+        "cpu_median_s": timing.cpu_median_s,
+        "wall_s": timing.wall_best_s,
+        "wall_median_s": timing.wall_median_s,
+    }
+    if target_pct is not None:
+        row.update(matched_accuracy=matched, ladder=ladder)
+    return row, result
+
+
+def bench_simulator(
+    repeat: int = 3,
+    duration_s: float = DURATION_S,
+    peers: tuple[str, ...] = tuple(PEERS),
+) -> dict[str, Any]:
+    """The project's variants and the ``peers`` (keys of ``PEERS``) on ``duration_s`` of the
+    stick-slip run, each timed over ``repeat`` runs on one BLAS thread (module doc).
+
+    ``sim_sides`` holds one row per side, the project's variants first: its figures
+    (``SIDE_FIGURES``), ``cpu_over_project`` (its best CPU time over the first variant's;
+    for a peer, ``sim_speedup_vs_<peer>``) and its median counterpart, and for a peer its
+    method, Jacobian and the ladder it walked."""
     with threadpool_limits(limits=1):
-        return _bench_simulator(repeat, rk45)
+        return _bench_simulator(repeat, duration_s, peers)
 
 
-def _bench_simulator(repeat: int, rk45: bool) -> dict[str, Any]:
+def _bench_simulator(repeat: int, duration_s: float, peers: tuple[str, ...]) -> dict[str, Any]:
     chain = load_rig(rig_path("field-5200m"))
     model = load_model(model_path("field-model1"))
     drive = Drive.constant(SRPM_RPM, WOB_N)
 
-    def run(dt: float) -> SimResult:
-        return simulate(
+    def project(fn: SimulateFn, dt: float) -> Callable[[], SimResult]:
+        return lambda: fn(
             chain,
             model,
             drive,
-            duration_s=DURATION_S,
+            duration_s=duration_s,
             dt_s=dt,
             start="rest",
             record_every=round(OUTPUT_DT_S / dt),
         )
 
-    wall, cpu, ours = _best_time(lambda: run(DT_S), repeat)
-    reference = run(DT_S / 20)
-    err = _rms_pct(ours, reference)
-    rpm = ours.after(DURATION_S - 20).omega_bit_rad_s / RAD_S_PER_RPM
+    def peer(method: str, jacobian: bool, rtol: float, eps: float) -> Callable[[], SimResult]:
+        return lambda: simulate_reference(
+            chain,
+            model,
+            drive,
+            duration_s=duration_s,
+            start="rest",
+            method=method,
+            rtol=rtol,
+            atol=rtol * ATOL_PER_RTOL,
+            output_dt_s=OUTPUT_DT_S,
+            regularization_rad_s=eps,
+            jacobian=jacobian,
+        )
+
+    dt_ref = DT_S / REFERENCE_REFINEMENT
+    reference = project(simulate, dt_ref)()
+    convergence = _rms_pct(project(simulate, 2 * dt_ref)(), reference)
+    sides: list[dict[str, Any]] = []
+    results: list[SimResult] = []
+    for name, fn in PROJECT_VARIANTS.items():
+        row, result = _score_and_time([Rung({}, project(fn, DT_S))], None, reference, repeat)
+        prefix = f"sim_{name}" if sides else "sim"
+        sides.append({"side": name, "prefix": prefix, "method": "fixed step", **row})
+        results.append(result)
+    primary = sides[0]
+    for name in peers:
+        method, jacobian = PEERS[name]
+        rungs = [
+            Rung({"rtol": rtol, "regularization_rad_s": eps}, peer(method, jacobian, rtol, eps))
+            for rtol, eps in PEER_LADDER
+        ]
+        row, _ = _score_and_time(rungs, primary["rms_error_vs_reference_pct"], reference, repeat)
+        sides.append({"side": name, "prefix": name, "method": method, "jacobian": jacobian, **row})
+    for side in sides:
+        side["cpu_over_project"] = side["cpu_s"] / primary["cpu_s"]
+        side["cpu_median_over_project"] = side["cpu_median_s"] / primary["cpu_median_s"]
+
+    rpm = results[0].after(duration_s - 20.0).omega_bit_rad_s / RAD_S_PER_RPM
     out: dict[str, Any] = {
         "sim_elements": chain.n_elements,
-        "sim_duration_s": DURATION_S,
+        "sim_duration_s": duration_s,
         "sim_dt_s": DT_S,
-        "sim_wall_s": wall,
-        "sim_cpu_s": cpu,
-        "sim_realtime_factor": DURATION_S / cpu,
-        "sim_realtime_factor_wall": DURATION_S / wall,
-        "sim_rms_error_vs_reference_pct": err,
+        "sim_reference_dt_s": dt_ref,
+        "sim_reference_convergence_pct": convergence,
+        "sim_repeat": repeat,
+        "sim_realtime_factor": duration_s / primary["cpu_s"],
+        "sim_realtime_factor_wall": duration_s / primary["wall_s"],
         "sim_ss_pct": stick_slip_index_pct(rpm, SRPM_RPM),
     }
-    if rk45:
-        for rtol in RK45_RTOLS:
-            rk_wall, rk_cpu, base = _best_time(
-                lambda rtol=rtol: simulate_reference(
-                    chain,
-                    model,
-                    drive,
-                    duration_s=DURATION_S,
-                    start="rest",
-                    method="RK45",
-                    rtol=rtol,
-                    atol=rtol * 1e-2,
-                    output_dt_s=OUTPUT_DT_S,
-                ),
-                1,
-            )
-            rk_err = _rms_pct(base, reference)
-            out.update(
-                rk45_rtol=rtol,
-                rk45_wall_s=rk_wall,
-                rk45_cpu_s=rk_cpu,
-                rk45_rms_error_vs_reference_pct=rk_err,
-            )
-            if rk_err <= err:
-                break
-        out["sim_speedup_vs_rk45"] = out["rk45_cpu_s"] / cpu
-        out["rk45_matched_accuracy"] = out["rk45_rms_error_vs_reference_pct"] <= err
+    for side in sides:
+        out.update({f"{side['prefix']}_{k}": side[k] for k in SIDE_FIGURES if k in side})
+    for side in sides[len(PROJECT_VARIANTS) :]:
+        out[f"sim_speedup_vs_{side['side']}"] = side["cpu_over_project"]
+        out[f"sim_speedup_vs_{side['side']}_median"] = side["cpu_median_over_project"]
+    out["sim_sides"] = sides
     return out
 
 
 def bench_modes(repeat: int = 5) -> dict[str, Any]:
     chain = load_rig(rig_path("field-5200m"))
-    wall, _, _ = _best_time(lambda: natural_frequencies(chain, "free", 6), repeat)
-    return {"modes_wall_s": wall, "modes_elements": chain.n_elements}
+    timing, _ = _timed(lambda: natural_frequencies(chain, "free", 6), repeat)
+    return {"modes_wall_s": timing.wall_best_s, "modes_elements": chain.n_elements}
 
 
 def run_all(quick: bool = False) -> dict[str, Any]:
     figures: dict[str, Any] = {}
-    figures.update(bench_simulator(repeat=1 if quick else 3, rk45=not quick))
+    # quick: one timed run a side and the slow RK45 left out
+    peers = tuple(p for p in PEERS if p != "rk45") if quick else tuple(PEERS)
+    figures.update(bench_simulator(repeat=1 if quick else 3, peers=peers))
     figures.update(bench_modes())
     figures.update(bench_estimator(duration_s=20.0 if quick else 60.0))
     figures.update(bench_service(duration_s=6.0 if quick else 20.0))

@@ -47,21 +47,20 @@ STARTS = ("rest", "steady")
 FIELD_SAMPLE = ("120", "244.2e3")  # seed 000 field sample 2: SRPM (rpm), WOB (N)
 # twin bench figures: what each is and, where there is one, its target.
 BENCH = {
-    "sim_realtime_factor": "simulated s per CPU s, 60 s of the seed 000 string",
+    "sim_realtime_factor": "simulated s per CPU s (best run), 60 s of the seed 000 string",
     "sim_realtime_factor_wall": "the same per wall-clock s",
-    "sim_rms_error_vs_reference_pct": "bit speed vs the same scheme at a 20x finer step, % SRPM",
+    "sim_rms_error_vs_reference_pct": "bit speed vs the same scheme at an 80x finer step, % SRPM",
+    "sim_reference_convergence_pct": "that reference vs the same at twice its step, % SRPM",
     "sim_ss_pct": "stick-slip index of the run, last 20 s (%)",
     "sim_elements": "elements of the string",
     "sim_duration_s": "simulated time (s)",
     "sim_dt_s": "step (s)",
-    "sim_cpu_s": "CPU time of the run (s)",
-    "sim_wall_s": "wall time of the run (s)",
-    "rk45_rtol": "rtol at which RK45 on the regularized law matches (or last tried)",
-    "rk45_rms_error_vs_reference_pct": "RK45 error at that rtol, % SRPM",
-    "rk45_cpu_s": "RK45 CPU time (s)",
-    "rk45_wall_s": "RK45 wall time (s)",
-    "rk45_matched_accuracy": "RK45 reached the simulator's accuracy",
-    "sim_speedup_vs_rk45": "RK45 CPU time / simulator CPU time",
+    "sim_reference_dt_s": "step of the reference (s)",
+    "sim_repeat": "timed runs of every side",
+    "sim_cpu_s": "CPU time of the run, best (s)",
+    "sim_cpu_median_s": "the same, median (s)",
+    "sim_wall_s": "wall time of the run, best (s)",
+    "sim_wall_median_s": "the same, median (s)",
     "modes_wall_s": "modal analysis, 6 modes (s)",
     "modes_elements": "elements of the string it analyses",
     "est_messages": "surface and downhole messages of the log",
@@ -100,6 +99,32 @@ SERVICE_FIGURES = {
     "e2e_p50_ms": "publish to answer, p50 (ms)",
     "e2e_p99_ms": "publish to answer, p99 (ms)",
 }
+# The simulator's peers and what each of their figures is.
+PEERS = {"lsoda": "LSODA", "radau": "Radau", "rk45": "RK45"}
+PEER_FIGURES = {
+    "rtol": "rtol at which it matches the simulator's accuracy (or is most accurate)",
+    "regularization_rad_s": "regularization width eps there (rad/s)",
+    "rms_error_vs_reference_pct": "its error there, % SRPM",
+    "matched_accuracy": "reached the simulator's accuracy",
+    "cpu_s": "CPU time, best (s)",
+    "cpu_median_s": "CPU time, median (s)",
+    "wall_s": "wall time, best (s)",
+    "wall_median_s": "wall time, median (s)",
+}
+BENCH.update(
+    {
+        **{
+            f"{peer}_{what}": f"{name}: {text}"
+            for peer, name in PEERS.items()
+            for what, text in PEER_FIGURES.items()
+        },
+        **{
+            f"sim_speedup_vs_{peer}{q}": f"{name} CPU time / simulator CPU time, {text}"
+            for peer, name in PEERS.items()
+            for q, text in (("", "best"), ("_median", "median"))
+        },
+    }
+)
 BENCH.update(
     {
         f"{who}_{rate}_{what}": f"{name} at {rate}: {text}"
@@ -119,7 +144,7 @@ TARGETS = {
 }
 # The bench's figures on three pages: simulator, twin and alert node.
 BENCH_PARTS = {
-    "bench_sim": ("sim_", "rk45_", "modes_"),
+    "bench_sim": ("sim_", "modes_"),
     "bench_twin": ("est_", "svc", "relay_"),
     "bench_alerts": ("alerts_",),
 }
@@ -154,7 +179,10 @@ def bench_md(part: str) -> Callable[[dict[str, Any]], str]:
     prefixes = BENCH_PARTS[part]
 
     def render(figures: dict[str, Any]) -> str:
-        mine = {k: v for k, v in figures.items() if k.startswith(prefixes)}
+        # lists are tables of their own (``sim_sides``)
+        mine = {
+            k: v for k, v in figures.items() if k.startswith(prefixes) and not isinstance(v, list)
+        }
         named = [k for k in BENCH if k in mine] + [k for k in mine if k not in BENCH]
         rows = ((f"`{k}`", mine[k], TARGETS.get(k, ""), BENCH.get(k, "")) for k in named)
         return table(("figure", "value", "target", "what"), rows)
@@ -176,6 +204,27 @@ def rows_md(columns: Columns) -> Callable[[list[Row]], str]:
     return lambda rows: table(
         [h for h, _ in columns], ([cell(r) for _, cell in columns] for r in rows)
     )
+
+
+def sim_method(r: Row) -> str:
+    """How a side of the simulator bench integrates, with its settings."""
+    if "rtol" not in r:
+        return f"{r['method']}, {r['side']}"
+    jacobian = ", analytic Jacobian" if r["jacobian"] else ""
+    return f"{r['method']}{jacobian}, rtol {r['rtol']:g}, eps {r['regularization_rad_s']:g} rad/s"
+
+
+SIM_SIDES = rows_md(
+    [
+        ("side", sim_method),
+        ("error vs reference (% SRPM)", field("rms_error_vs_reference_pct")),
+        ("matched", lambda r: r.get("matched_accuracy", "–")),
+        ("CPU best (s)", field("cpu_s")),
+        ("CPU median (s)", field("cpu_median_s")),
+        ("CPU / simulator's, best", field("cpu_over_project")),
+        ("median", field("cpu_median_over_project")),
+    ]
+)
 
 
 def periods(value: float | None, none: str) -> str:
@@ -420,6 +469,7 @@ RENDER: dict[str, tuple[str, Callable[[Any], str]]] = {
     "modes": ("modes", MODES),
     "maps": ("maps", MAPS),
     **{part: ("bench", bench_md(part)) for part in BENCH_PARTS},
+    "bench_sim_sides": ("bench", lambda figures: SIM_SIDES(figures["sim_sides"])),
     "estimate_targets": ("estimate_targets", ESTIMATE_TARGETS),
     "estimate_missing_effect": ("estimate_missing_effect", ESTIMATE_MISSING_EFFECT),
     "estimate_wits": ("estimate_wits", ESTIMATE_WITS),

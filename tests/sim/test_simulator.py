@@ -12,7 +12,7 @@ from twin.physics.base import EFFECTS
 from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig, parse_rig
 from twin.sim.reference import simulate_reference
-from twin.sim.simulator import Drive, simulate
+from twin.sim.simulator import Drive, Stepper, simulate
 
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))
@@ -69,6 +69,55 @@ def test_matches_radau_reference_without_stick(model) -> None:
     assert err < 0.01
     torque_err = rms(ours.surface_torque_nm - ref.surface_torque_nm) / rms(ref.surface_torque_nm)
     assert torque_err < 0.01
+
+
+@pytest.mark.parametrize("model", [MODEL1, PI_MODEL, DAMPED], ids=["field_piecewise", "pi", "mud"])
+def test_the_reference_jacobian_is_the_derivative_of_its_ode(model, monkeypatch) -> None:
+    import twin.sim.reference as reference
+
+    real = reference.solve_ivp
+    seen = {}
+
+    def solve_ivp(fun, t_span, y0, **kw):
+        seen.update(fun=fun, jac=kw["jac"], sol=real(fun, t_span, y0, **kw))
+        return seen["sol"]
+
+    monkeypatch.setattr(reference, "solve_ivp", solve_ivp)
+    eps = 0.01
+    simulate_reference(
+        FIELD,
+        model,
+        Drive.constant(120.0, 244.2e3),
+        duration_s=12.0,
+        start="rest",
+        method="LSODA",
+        rtol=1e-4,
+        atol=1e-6,
+        regularization_rad_s=eps,
+        jacobian=True,
+    )
+    ib = Stepper(FIELD, model, 0.01).lin.bit_index
+    t, x_end = 12.0, seen["sol"].y[:, -1]
+    # at rest, creeping within the regularization and slipping (off the law's knees)
+    for omega in (0.0, 0.3 * eps, -0.3 * eps, 2.0, 12.0):
+        x = x_end.copy()
+        x[ib] = omega
+        steps = 1e-6 * np.maximum(1.0, np.abs(x))
+        fd = np.column_stack(
+            [
+                (seen["fun"](t, x + h * e) - seen["fun"](t, x - h * e)) / (2 * h)
+                for h, e in zip(steps, np.eye(x.size), strict=True)
+            ]
+        )
+        jac = seen["jac"](t, x)
+        np.testing.assert_allclose(jac, fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+def test_the_reference_jacobian_refuses_node_torques() -> None:
+    with pytest.raises(SimulationError, match="node torques"):
+        simulate_reference(
+            FIELD, WALL, Drive.constant(120.0, 244.2e3), duration_s=1.0, jacobian=True
+        )
 
 
 def test_field_model1_sticks_exactly_without_chattering() -> None:
