@@ -45,6 +45,18 @@ RIG = "twin/data/rigs/field-5200m.yaml"
 MODELS = ("field-model1", "field-model2")
 STARTS = ("rest", "steady")
 FIELD_SAMPLE = ("120", "244.2e3")  # seed 000 field sample 2: SRPM (rpm), WOB (N)
+# The simulator's peers and what each of their figures is.
+PEERS = {"lsoda": "LSODA", "radau": "Radau", "rk45": "RK45"}
+PEER_FIGURES = {
+    "rtol": "rtol at which it matches the simulator's accuracy (or is most accurate)",
+    "regularization_rad_s": "regularization width eps there (rad/s)",
+    "rms_error_vs_reference_pct": "its error there, % SRPM",
+    "matched_accuracy": "reached the simulator's accuracy",
+    "cpu_s": "CPU time, best (s)",
+    "cpu_median_s": "CPU time, median (s)",
+    "wall_s": "wall time, best (s)",
+    "wall_median_s": "wall time, median (s)",
+}
 # twin bench figures: what each is and, where there is one, its target.
 BENCH = {
     "sim_realtime_factor": "simulated s per CPU s (best run), 60 s of the seed 000 string",
@@ -61,6 +73,11 @@ BENCH = {
     "sim_cpu_median_s": "the same, median (s)",
     "sim_wall_s": "wall time of the run, best (s)",
     "sim_wall_median_s": "the same, median (s)",
+    **{
+        f"sim_speedup_vs_{peer}{q}": f"{name} CPU time / simulator CPU time, {text}"
+        for peer, name in PEERS.items()
+        for q, text in (("", "best"), ("_median", "median"))
+    },
     "modes_wall_s": "modal analysis, 6 modes (s)",
     "modes_elements": "elements of the string it analyses",
     "est_messages": "surface and downhole messages of the log",
@@ -99,29 +116,12 @@ SERVICE_FIGURES = {
     "e2e_p50_ms": "publish to answer, p50 (ms)",
     "e2e_p99_ms": "publish to answer, p99 (ms)",
 }
-# The simulator's peers and what each of their figures is.
-PEERS = {"lsoda": "LSODA", "radau": "Radau", "rk45": "RK45"}
-PEER_FIGURES = {
-    "rtol": "rtol at which it matches the simulator's accuracy (or is most accurate)",
-    "regularization_rad_s": "regularization width eps there (rad/s)",
-    "rms_error_vs_reference_pct": "its error there, % SRPM",
-    "matched_accuracy": "reached the simulator's accuracy",
-    "cpu_s": "CPU time, best (s)",
-    "cpu_median_s": "CPU time, median (s)",
-    "wall_s": "wall time, best (s)",
-    "wall_median_s": "wall time, median (s)",
-}
 BENCH.update(
     {
         **{
             f"{peer}_{what}": f"{name}: {text}"
             for peer, name in PEERS.items()
             for what, text in PEER_FIGURES.items()
-        },
-        **{
-            f"sim_speedup_vs_{peer}{q}": f"{name} CPU time / simulator CPU time, {text}"
-            for peer, name in PEERS.items()
-            for q, text in (("", "best"), ("_median", "median"))
         },
     }
 )
@@ -222,7 +222,7 @@ SIM_SIDES = rows_md(
         ("CPU best (s)", field("cpu_s")),
         ("CPU median (s)", field("cpu_median_s")),
         ("CPU / simulator's, best", field("cpu_over_project")),
-        ("median", field("cpu_median_over_project")),
+        ("CPU / simulator's, median", field("cpu_median_over_project")),
     ]
 )
 

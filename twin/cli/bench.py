@@ -9,9 +9,9 @@ from twin.bench import bench_fleet, run_all
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmark figures (simulator vs RK45 baseline, ...)")
+    p = sub.add_parser("bench", help="benchmark figures (simulator vs its solve_ivp peers, ...)")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--quick", action="store_true", help="skip the slow baselines")
+    p.add_argument("--quick", action="store_true", help="one timed run a side, no RK45, short runs")
     p.add_argument(
         "--fleet",
         action="store_true",
@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(figures, indent=1))
     else:
-        for k, v in figures.items():
+        # the lists (``sim_sides``) repeat the flat figures: they are for the JSON's readers
+        for k, v in ((k, v) for k, v in figures.items() if not isinstance(v, list)):
             print(f"{k:40s} {v:.6g}" if isinstance(v, float) else f"{k:40s} {v}")
     return 0
