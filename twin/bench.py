@@ -4,7 +4,9 @@ Simulator: 60 s of the seed 000 string (52 elements) in full stick-slip (model 1
 120 rpm, 244.2 kN, from rest), run by each side of the comparison:
 
 * the project's variants of its fixed-step scheme (``PROJECT_VARIANTS``; exact matrix
-  exponential of the string, exact hold and implicit slip at the bit), at the 5 ms step;
+  exponential of the string, exact hold and implicit slip at the bit), at the 5 ms step:
+  the compiled loop (``twin.sim.kernel``, the default) and the Python loop it is tested
+  against (``sim_speedup_vs_numpy``: how much faster the compiled one is);
 * its peers, ``solve_ivp`` on the same string with the bit law regularized as
   T(w) tanh(|w| / eps) (seed 003_9ed0fe971ef462ea Eq. 4-2, ``twin.sim.reference``): LSODA
   (Adams / BDF switching on stiffness) and Radau (implicit Runge-Kutta, order 5), both with
@@ -24,6 +26,7 @@ be timed (``_timed``), on one BLAS thread.
 
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -77,7 +80,10 @@ class SimulateFn(Protocol):
 # The project's implementations of its scheme, each a row of the bench. The first sets the
 # accuracy the peers must match and the CPU time the speedups divide by; its figures are
 # the ``sim_*`` keys, the others' ``sim_<name>_*``.
-PROJECT_VARIANTS: dict[str, SimulateFn] = {"numpy": simulate}
+PROJECT_VARIANTS: dict[str, SimulateFn] = {
+    "compiled": functools.partial(simulate, compiled=True),
+    "numpy": functools.partial(simulate, compiled=False),
+}
 # The peers: solve_ivp method and whether it gets the analytic Jacobian.
 PEERS: dict[str, tuple[str, bool]] = {
     "lsoda": ("LSODA", True),
@@ -256,7 +262,7 @@ def _bench_simulator(repeat: int, duration_s: float, peers: tuple[str, ...]) -> 
     }
     for side in sides:
         out.update({f"{side['prefix']}_{k}": side[k] for k in SIDE_FIGURES if k in side})
-    for side in sides[len(PROJECT_VARIANTS) :]:
+    for side in sides[1:]:
         out[f"sim_speedup_vs_{side['side']}"] = side["cpu_over_project"]
         out[f"sim_speedup_vs_{side['side']}_median"] = side["cpu_median_over_project"]
     out["sim_sides"] = sides

@@ -75,9 +75,14 @@ BENCH = {
     "sim_wall_median_s": "the same, median (s)",
     **{
         f"sim_speedup_vs_{peer}{q}": f"{name} CPU time / simulator CPU time, {text}"
-        for peer, name in PEERS.items()
+        for peer, name in {**PEERS, "numpy": "Python loop"}.items()
         for q, text in (("", "best"), ("_median", "median"))
     },
+    "sim_numpy_rms_error_vs_reference_pct": "the Python loop's error, % SRPM",
+    "sim_numpy_cpu_s": "CPU time of the Python loop, best (s)",
+    "sim_numpy_cpu_median_s": "the same, median (s)",
+    "sim_numpy_wall_s": "wall time of the Python loop, best (s)",
+    "sim_numpy_wall_median_s": "the same, median (s)",
     "modes_wall_s": "modal analysis, 6 modes (s)",
     "modes_elements": "elements of the string it analyses",
     "est_messages": "surface and downhole messages of the log",
@@ -135,8 +140,8 @@ BENCH.update(
 )
 # The speed targets (they live here, not in unit tests)
 TARGETS = {
-    "sim_realtime_factor": ">= 200",
-    "sim_speedup_vs_rk45": ">= 20",
+    "sim_realtime_factor": ">= 2000",
+    "sim_speedup_vs_lsoda": ">= 10",
     "svc_1x_processing_p99_ms": "< 5",
     "svc_1x_e2e_p99_ms": "< 20",
     "svc_20x_kept_up": "True",
