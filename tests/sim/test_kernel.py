@@ -65,12 +65,21 @@ EFFECT_CASES = {
     "borehole_friction": MODEL1.with_effect(
         EFFECTS.get("borehole_friction")(mu=0.2, depth_top_m=1000.0, depth_bottom_m=4000.0)
     ),
+    "axial_coupling": MODEL1.with_effect(EFFECTS.get("axial_coupling")()),
+    "soft_axial_coupling": MODEL1.with_effect(
+        EFFECTS.get("axial_coupling")(stiffness_n_m=2e7, cutting_n_m=2e7, mass_kg=1e5)
+    ),
+    # at its defaults: a sharper switch (beta2 = 2) amplifies rounding to 1e-5 rad/s within
+    # 0.2 s of the first slip, in both loops alike (the class docstring's flips)
+    "hysteresis": MODEL1.with_effect(EFFECTS.get("hysteresis")()),
     "mud_damping": MODEL1.with_effect(EFFECTS.get("mud_damping")(c_per_m=0.05)),
     "topdrive_control": MODEL1.with_effect(EFFECTS.get("topdrive_control")(kp=2000.0, ki=200.0)),
     "all_at_once": MODEL1.with_effect(EFFECTS.get("stribeck")(delta_mu=0.05))
     .with_effect(EFFECTS.get("bit_lobes")(n=5, a=0.05))
     .with_effect(EFFECTS.get("formation_change")(t=15.0, mu_scale=0.8))
-    .with_effect(EFFECTS.get("borehole_friction")(mu=0.1)),
+    .with_effect(EFFECTS.get("borehole_friction")(mu=0.1))
+    .with_effect(EFFECTS.get("axial_coupling")())
+    .with_effect(EFFECTS.get("hysteresis")()),
 }
 
 

@@ -29,19 +29,28 @@ from numba.extending import register_jitable
 
 import twin.physics
 from twin.physics import base
-from twin.physics.effects import bit_lobes, borehole_friction, formation_change, stribeck
+from twin.physics.effects import (
+    axial_coupling,
+    bit_lobes,
+    borehole_friction,
+    formation_change,
+    hysteresis,
+    stribeck,
+)
 from twin.physics.laws import _dry_friction as dry
 from twin.physics.laws import field_piecewise, simplified, tanh
 from twin.sim.simulator import clipped_slope, implicit_slip, probe_rad_s
 
 LAW_FORMS = ("field_piecewise", "tanh", "dry", "simplified")
-EFFECT_FORMS = ("stribeck", "formation_change", "bit_lobes")
+EFFECT_FORMS = ("stribeck", "formation_change", "bit_lobes", "axial_coupling", "hysteresis")
+# the most memory an effect with a compiled form keeps (its state tuple's length)
+EFFECT_STATE_SIZE = 2
 NODE_FORMS = ("borehole_friction",)
 # the hooks an effect runs at every step; one it overrides needs a compiled form
 STEP_HOOKS = ("wob_n", "static_torque_nm", "kinetic_torque_nm", "node_torques_nm", "advance")
 
 _FIELD, _TANH, _DRY, _SIMPLIFIED = range(4)
-_STRIBECK, _FORMATION, _LOBES = range(3)
+_STRIBECK, _FORMATION, _LOBES, _AXIAL, _HYSTERESIS = range(5)
 
 _log = logging.getLogger(__name__)
 _noticed: set[str] = set()
@@ -62,6 +71,10 @@ for _formula in (
     stribeck.excess_kinetic_nm,
     formation_change.friction_scale,
     bit_lobes.lobed_wob_n,
+    axial_coupling.contact_ratio,
+    axial_coupling.advance_contact,
+    hysteresis.hysteretic_kinetic_nm,
+    hysteresis.filtered_acceleration,
     borehole_friction.node_friction_nm,
     probe_rad_s,
     clipped_slope,
@@ -104,6 +117,7 @@ class Program:
     law_p: np.ndarray
     eff_code: np.ndarray  # (n_effects,) bit effects in model order
     eff_p: np.ndarray  # (n_effects, n_params)
+    eff_at: np.ndarray  # (n_effects,) each one's place among the model's effects
     node_w_reg: np.ndarray  # (n_node_effects,)
     node_peak: np.ndarray  # (n_node_effects, n_nodes)
 
@@ -114,29 +128,30 @@ def program_for(stepper: Any) -> tuple[Program | None, str]:
     law_name = stepper.model.law.name
     if stepper.model.law.state_size > 0 or spec is None or spec.name not in LAW_FORMS:
         return None, f"law {law_name}"
-    bit: list[tuple[int, tuple[float, ...]]] = []
+    bit: list[tuple[int, tuple[float, ...], int]] = []
     nodes: list[tuple[float, ...]] = []
-    for e in stepper.effects:
+    for at, e in enumerate(stepper.effects):
         if e.state_size == 0 and not any(e.overrides(h) for h in STEP_HOOKS):
             continue  # acts through the linear string or the sensors only
-        espec = e.kernel_spec() if e.state_size == 0 and not e.overrides("advance") else None
+        espec = e.kernel_spec()
         if espec is not None and espec.name in EFFECT_FORMS:
-            bit.append((EFFECT_FORMS.index(espec.name), espec.params))
+            bit.append((EFFECT_FORMS.index(espec.name), espec.params, at))
         elif espec is not None and espec.name in NODE_FORMS:
             nodes.append(espec.params)
         else:
             return None, f"effect {e.name}"
-    width = max((len(p) for _, p in bit), default=0)
+    width = max((len(p) for _, p, _ in bit), default=0)
     eff_p = np.zeros((len(bit), width))
-    for row, (_, p) in enumerate(bit):
+    for row, (_, p, _) in enumerate(bit):
         eff_p[row, : len(p)] = p
     n = stepper.chain.n_nodes
     return (
         Program(
             law_code=LAW_FORMS.index(spec.name),
             law_p=np.asarray(spec.params, dtype=float),
-            eff_code=np.asarray([c for c, _ in bit], dtype=np.int64),
+            eff_code=np.asarray([c for c, _, _ in bit], dtype=np.int64),
             eff_p=eff_p,
+            eff_at=np.asarray([at for _, _, at in bit], dtype=np.int64),
             node_w_reg=np.asarray([p[0] for p in nodes], dtype=float),
             node_peak=np.asarray([p[1:] for p in nodes], dtype=float).reshape(len(nodes), n),
         ),
@@ -176,11 +191,29 @@ def _law_kinetic(
 
 
 @register_jitable
-def _wob(codes: np.ndarray, ps: np.ndarray, wob: float, phi: float) -> float:
+def _wob(
+    codes: np.ndarray, ps: np.ndarray, zs: np.ndarray, wob: float, phi: float, omega: float
+) -> float:
     for i in range(codes.size):
         if codes[i] == _LOBES:
             wob = bit_lobes.lobed_wob_n(ps[i, 0], ps[i, 1], ps[i, 2], wob, phi)
+        elif codes[i] == _AXIAL:
+            wob = wob * axial_coupling.contact_ratio(ps[i, 2], ps[i, 3], zs[i, 0], zs[i, 1], omega)
     return wob
+
+
+@register_jitable
+def _advance(
+    codes: np.ndarray, ps: np.ndarray, zs: np.ndarray, w_new: float, alpha: float, dt: float
+) -> None:
+    """Every effect's memory after the step (in place)."""
+    for i in range(codes.size):
+        if codes[i] == _AXIAL:
+            zs[i, 0], zs[i, 1] = axial_coupling.advance_contact(
+                ps[i, 0], ps[i, 1], ps[i, 2], ps[i, 3], zs[i, 0], zs[i, 1], w_new, dt
+            )
+        elif codes[i] == _HYSTERESIS:
+            zs[i, 0] = hysteresis.filtered_acceleration(ps[i, 2], zs[i, 0], alpha, dt)
 
 
 @register_jitable
@@ -214,19 +247,26 @@ def _kinetic(
     law_p: np.ndarray,
     codes: np.ndarray,
     ps: np.ndarray,
+    zs: np.ndarray,
     t: float,
     wob: float,
     depth: float,
     radius: float,
+    omega: float,
     alpha: float,
     w: float,
 ) -> float:
+    """Kinetic torque at ``w`` of a step that starts at bit speed ``omega``."""
     tk = _law_kinetic(law_code, law_p, wob, radius, alpha, w)
     for i in range(codes.size):
         if codes[i] == _STRIBECK:
             tk = tk + stribeck.excess_kinetic_nm(ps[i, 0], ps[i, 1], wob, radius, w)
         elif codes[i] == _FORMATION:
             tk = tk * _formation_scale(ps[i], t, depth)
+        elif codes[i] == _HYSTERESIS:
+            tk = hysteresis.hysteretic_kinetic_nm(
+                ps[i, 0], ps[i, 1], ps[i, 2], zs[i, 0], omega, w, tk
+            )
     return tk
 
 
@@ -245,6 +285,7 @@ def _loop(
     law_p: np.ndarray,
     codes: np.ndarray,
     ps: np.ndarray,
+    zs: np.ndarray,
     node_w_reg: np.ndarray,
     node_peak: np.ndarray,
     depth: float,
@@ -296,7 +337,7 @@ def _loop(
                 fj = f[j]
                 for i in range(n):
                     xn[i] += g_nodes_t[j, i] * fj
-        wob = _wob(codes, ps, wob_in[k], phi)
+        wob = _wob(codes, ps, zs, wob_in[k], phi, omega)
         t_static = _static(law_code, law_p, codes, ps, t, wob, depth, radius)
         w_free = xn[bit_index]
         t_hold = w_free / b
@@ -309,15 +350,17 @@ def _loop(
             else:
                 sgn = math.copysign(1.0, omega)
                 w0 = omega
-            t0 = _kinetic(law_code, law_p, codes, ps, t, wob, depth, radius, alpha, w0)
+            t0 = _kinetic(law_code, law_p, codes, ps, zs, t, wob, depth, radius, omega, alpha, w0)
             h = probe_rad_s(w0)
-            t1 = _kinetic(law_code, law_p, codes, ps, t, wob, depth, radius, alpha, w0 + sgn * h)
+            w1 = w0 + sgn * h
+            t1 = _kinetic(law_code, law_p, codes, ps, zs, t, wob, depth, radius, omega, alpha, w1)
             slope = clipped_slope(t0, t1, sgn, h, b)
             torque, w_new = implicit_slip(w_free, b, t_hold, t_static, sgn, w0, t0, slope)
         for i in range(n):
             xn[i] += g_tob[i] * torque
         xn[bit_index] = w_new
         alpha = (w_new - omega) / dt
+        _advance(codes, ps, zs, w_new, alpha, dt)
         phi = phi + 0.5 * (omega + w_new) * dt
         omega = w_new
         stuck = w_new == 0.0
@@ -333,6 +376,15 @@ def _loop(
 
 with _caching_in(_cache_dir()):
     run_loop = numba.njit(cache=True)(_loop)
+
+
+def _effect_memory(program: Program, start: Any) -> np.ndarray:
+    """The bit effects' memory at the start, one row each (unused places zero)."""
+    zs = np.zeros((program.eff_code.size, EFFECT_STATE_SIZE))
+    for row, at in enumerate(program.eff_at):
+        z = start.z_eff[at]
+        zs[row, : len(z)] = z
+    return zs
 
 
 def run_program(
@@ -363,6 +415,7 @@ def run_program(
         program.law_p,
         program.eff_code,
         program.eff_p,
+        _effect_memory(program, start),
         program.node_w_reg,
         program.node_peak,
         float(stepper.chain.bit_depth_m),

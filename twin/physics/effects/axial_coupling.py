@@ -6,11 +6,55 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, Ranges, State, above, at_least
+from twin.physics.base import (
+    EFFECTS,
+    BitContext,
+    EffectBase,
+    KernelSpec,
+    Ranges,
+    State,
+    above,
+    at_least,
+)
 
 # semi-implicit Euler on a damped oscillator is stable for h * |lambda| < 2; 0.5 keeps
 # the frequency error near 1 %
 _H_RATE = 0.5
+
+
+def contact_ratio(
+    damping_ns_m: float, cutting_n_m: float, eta: float, nu: float, omega_rad_s: float
+) -> float:
+    """W / W_0 = eps of the state (eta, nu) at bit speed ``omega_rad_s`` (class docstring)."""
+    if eta <= 0.0:
+        return 0.0
+    c_k = damping_ns_m / (2.0 * math.pi * cutting_n_m)
+    return max(0.0, (eta + c_k * nu) / (1.0 + c_k * max(omega_rad_s, 0.0)))
+
+
+def advance_contact(
+    mass_kg: float,
+    stiffness_n_m: float,
+    damping_ns_m: float,
+    cutting_n_m: float,
+    eta: float,
+    nu: float,
+    omega_new_rad_s: float,
+    dt_s: float,
+) -> tuple[float, float]:
+    """(eta, nu) after a step of ``dt_s`` ending at ``omega_new_rad_s``: semi-implicit Euler
+    in stable sub-steps (class docstring)."""
+    w = max(omega_new_rad_s, 0.0)
+    two_pi_kd = 2.0 * math.pi * cutting_n_m
+    kappa = stiffness_n_m / two_pi_kd
+    push = two_pi_kd / mass_kg
+    rate = math.sqrt(stiffness_n_m / mass_kg) + kappa * w + damping_ns_m / mass_kg
+    n_sub = max(1, math.ceil(dt_s * rate / _H_RATE))
+    h = dt_s / n_sub
+    for _ in range(n_sub):
+        nu += h * push * (1.0 - contact_ratio(damping_ns_m, cutting_n_m, eta, nu, w))
+        eta += h * kappa * (nu - w * contact_ratio(damping_ns_m, cutting_n_m, eta, nu, w))
+    return eta, nu
 
 
 @EFFECTS.register("axial_coupling")
@@ -82,29 +126,16 @@ class AxialCoupling(EffectBase):
 
     def contact_ratio(self, z: State, omega_rad_s: float) -> float:
         """W / W_0 for state ``z`` at bit speed ``omega_rad_s``."""
-        eta, nu = z
-        if eta <= 0.0:
-            return 0.0
-        c_k = self.damping_ns_m / (2.0 * math.pi * self.cutting_n_m)
-        return max(0.0, (eta + c_k * nu) / (1.0 + c_k * max(omega_rad_s, 0.0)))
+        return contact_ratio(self.damping_ns_m, self.cutting_n_m, z[0], z[1], omega_rad_s)
 
     def wob_n(self, ctx: BitContext, z: State) -> float:
         return ctx.wob_n * self.contact_ratio(z, ctx.omega_rad_s)
 
     def advance(self, ctx: BitContext, omega_new_rad_s: float, z: State, dt_s: float) -> State:
-        w = max(omega_new_rad_s, 0.0)
-        two_pi_kd = 2.0 * math.pi * self.cutting_n_m
-        kappa = self.stiffness_n_m / two_pi_kd
-        push = two_pi_kd / self.mass_kg
-        rate = (
-            math.sqrt(self.stiffness_n_m / self.mass_kg)
-            + kappa * w
-            + self.damping_ns_m / self.mass_kg
-        )
-        n_sub = max(1, math.ceil(dt_s * rate / _H_RATE))
-        h = dt_s / n_sub
-        eta, nu = z
-        for _ in range(n_sub):
-            nu += h * push * (1.0 - self.contact_ratio((eta, nu), w))
-            eta += h * kappa * (nu - w * self.contact_ratio((eta, nu), w))
-        return (eta, nu)
+        return advance_contact(*self._contact(), z[0], z[1], omega_new_rad_s, dt_s)
+
+    def _contact(self) -> tuple[float, float, float, float]:
+        return self.mass_kg, self.stiffness_n_m, self.damping_ns_m, self.cutting_n_m
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("axial_coupling", self._contact())

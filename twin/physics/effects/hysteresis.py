@@ -6,7 +6,39 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from twin.physics.base import EFFECTS, BitContext, EffectBase, Range, Ranges, State, above, sign
+from twin.physics.base import (
+    EFFECTS,
+    BitContext,
+    EffectBase,
+    KernelSpec,
+    Range,
+    Ranges,
+    State,
+    above,
+    sign,
+)
+
+
+def hysteretic_kinetic_nm(
+    beta1: float,
+    beta2: float,
+    tau_s: float,
+    a_f: float,
+    omega_start_rad_s: float,
+    omega_rad_s: float,
+    kinetic_nm: float,
+) -> float:
+    """T_kinetic (1 + beta1 tanh(beta2 a) sign(w)), a = a_f + (w - w_start) / tau_s, the
+    filtered acceleration at the end of the step (class docstring)."""
+    a = a_f + (omega_rad_s - omega_start_rad_s) / tau_s
+    return kinetic_nm * (1.0 + beta1 * math.tanh(beta2 * a) * sign(omega_rad_s))
+
+
+def filtered_acceleration(tau_s: float, a_f: float, alpha_rad_s2: float, dt_s: float) -> float:
+    """a_f after a step of ``dt_s`` whose acceleration was ``alpha_rad_s2`` (exact first-order
+    filter over tau_s)."""
+    keep = math.exp(-dt_s / tau_s)
+    return alpha_rad_s2 + (a_f - alpha_rad_s2) * keep
 
 
 @EFFECTS.register("hysteresis")
@@ -58,16 +90,15 @@ class Hysteresis(EffectBase):
     def initial_state(self) -> State:
         return (0.0,)
 
-    def acceleration_rad_s2(self, ctx: BitContext, omega_rad_s: float, z: State) -> float:
-        """Filtered acceleration at the end of a step from ``ctx`` that ends at ``omega_rad_s``."""
-        return z[0] + (omega_rad_s - ctx.omega_rad_s) / self.tau_s
-
     def kinetic_torque_nm(
         self, ctx: BitContext, omega_rad_s: float, kinetic_nm: float, z: State
     ) -> float:
-        a = self.acceleration_rad_s2(ctx, omega_rad_s, z)
-        return kinetic_nm * (1.0 + self.beta1 * math.tanh(self.beta2 * a) * sign(omega_rad_s))
+        return hysteretic_kinetic_nm(
+            self.beta1, self.beta2, self.tau_s, z[0], ctx.omega_rad_s, omega_rad_s, kinetic_nm
+        )
 
     def advance(self, ctx: BitContext, omega_new_rad_s: float, z: State, dt_s: float) -> State:
-        keep = math.exp(-dt_s / self.tau_s)
-        return (ctx.alpha_rad_s2 + (z[0] - ctx.alpha_rad_s2) * keep,)
+        return (filtered_acceleration(self.tau_s, z[0], ctx.alpha_rad_s2, dt_s),)
+
+    def kernel_spec(self) -> KernelSpec:
+        return KernelSpec("hysteresis", (self.beta1, self.beta2, self.tau_s))
