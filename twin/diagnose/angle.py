@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twin.diagnose.data import Series
-from twin.physics.base import BitContext, EffectBase, State
+from twin.physics.base import BitContext, EffectBase, KernelSpec, State
 from twin.physics.model import Model
 
 ANGLE_LOCKED = frozenset({"bit_lobes"})
@@ -46,6 +46,10 @@ class MeasuredAngle(EffectBase):
 
     def overrides(self, hook: str) -> bool:
         return bool(self.inner.overrides(hook))
+
+    def kernel_spec(self) -> KernelSpec | None:
+        spec = self.inner.kernel_spec()
+        return None if spec is None else spec._replace(angle_series=(self.t_s, self.phi_rad))
 
     def _ctx(self, ctx: BitContext) -> BitContext:
         return ctx._replace(phi_rad=float(np.interp(ctx.t_s, self.t_s, self.phi_rad)))

@@ -117,6 +117,8 @@ class KernelSpec(NamedTuple):
 
     name: str
     params: tuple[float, ...]
+    # a measured bit angle (t_s, phi_rad) the form reads instead of the simulated one
+    angle_series: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)

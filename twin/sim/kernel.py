@@ -118,6 +118,9 @@ class Program:
     eff_code: np.ndarray  # (n_effects,) bit effects in model order
     eff_p: np.ndarray  # (n_effects, n_params)
     eff_at: np.ndarray  # (n_effects,) each one's place among the model's effects
+    eff_measured_angle: np.ndarray  # (n_effects,) 1 where it reads the measured bit angle
+    angle_t_s: np.ndarray  # the measured bit angle's times (empty without one)
+    angle_rad: np.ndarray  # and its values
     node_w_reg: np.ndarray  # (n_node_effects,)
     node_peak: np.ndarray  # (n_node_effects, n_nodes)
 
@@ -130,12 +133,19 @@ def program_for(stepper: Any) -> tuple[Program | None, str]:
         return None, f"law {law_name}"
     bit: list[tuple[int, tuple[float, ...], int]] = []
     nodes: list[tuple[float, ...]] = []
+    measured: list[bool] = []
+    angle: tuple[np.ndarray, np.ndarray] | None = None
     for at, e in enumerate(stepper.effects):
         if e.state_size == 0 and not any(e.overrides(h) for h in STEP_HOOKS):
             continue  # acts through the linear string or the sensors only
         espec = e.kernel_spec()
+        if espec is not None and espec.angle_series is not None:
+            if angle is not None and angle is not espec.angle_series:
+                return None, f"effect {e.name} (a second measured bit angle)"
+            angle = espec.angle_series
         if espec is not None and espec.name in EFFECT_FORMS:
             bit.append((EFFECT_FORMS.index(espec.name), espec.params, at))
+            measured.append(espec.angle_series is not None)
         elif espec is not None and espec.name in NODE_FORMS:
             nodes.append(espec.params)
         else:
@@ -152,6 +162,9 @@ def program_for(stepper: Any) -> tuple[Program | None, str]:
             eff_code=np.asarray([c for c, _, _ in bit], dtype=np.int64),
             eff_p=eff_p,
             eff_at=np.asarray([at for _, _, at in bit], dtype=np.int64),
+            eff_measured_angle=np.asarray(measured, dtype=np.int64),
+            angle_t_s=np.asarray(angle[0] if angle else (), dtype=float),
+            angle_rad=np.asarray(angle[1] if angle else (), dtype=float),
             node_w_reg=np.asarray([p[0] for p in nodes], dtype=float),
             node_peak=np.asarray([p[1:] for p in nodes], dtype=float).reshape(len(nodes), n),
         ),
@@ -192,11 +205,19 @@ def _law_kinetic(
 
 @register_jitable
 def _wob(
-    codes: np.ndarray, ps: np.ndarray, zs: np.ndarray, wob: float, phi: float, omega: float
+    codes: np.ndarray,
+    ps: np.ndarray,
+    zs: np.ndarray,
+    measured: np.ndarray,
+    wob: float,
+    phi: float,
+    phi_measured: float,
+    omega: float,
 ) -> float:
     for i in range(codes.size):
         if codes[i] == _LOBES:
-            wob = bit_lobes.lobed_wob_n(ps[i, 0], ps[i, 1], ps[i, 2], wob, phi)
+            phi_i = phi_measured if measured[i] else phi
+            wob = bit_lobes.lobed_wob_n(ps[i, 0], ps[i, 1], ps[i, 2], wob, phi_i)
         elif codes[i] == _AXIAL:
             wob = wob * axial_coupling.contact_ratio(ps[i, 2], ps[i, 3], zs[i, 0], zs[i, 1], omega)
     return wob
@@ -286,6 +307,9 @@ def _loop(
     codes: np.ndarray,
     ps: np.ndarray,
     zs: np.ndarray,
+    measured: np.ndarray,
+    angle_t_s: np.ndarray,
+    angle_rad: np.ndarray,
     node_w_reg: np.ndarray,
     node_peak: np.ndarray,
     depth: float,
@@ -337,7 +361,8 @@ def _loop(
                 fj = f[j]
                 for i in range(n):
                     xn[i] += g_nodes_t[j, i] * fj
-        wob = _wob(codes, ps, zs, wob_in[k], phi, omega)
+        phi_measured = np.interp(t, angle_t_s, angle_rad) if angle_t_s.size else phi
+        wob = _wob(codes, ps, zs, measured, wob_in[k], phi, phi_measured, omega)
         t_static = _static(law_code, law_p, codes, ps, t, wob, depth, radius)
         w_free = xn[bit_index]
         t_hold = w_free / b
@@ -416,6 +441,9 @@ def run_program(
         program.eff_code,
         program.eff_p,
         _effect_memory(program, start),
+        program.eff_measured_angle,
+        program.angle_t_s,
+        program.angle_rad,
         program.node_w_reg,
         program.node_peak,
         float(stepper.chain.bit_depth_m),
