@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from twin.bench import PEER_LADDER, PROJECT_VARIANTS, bench_simulator
+from twin.bench import PEER_LADDER, PROJECT_VARIANTS, bench_diagnose, bench_simulator
 
 # Long enough for the bit to break away (the top ramps up over 10 s), short enough to be cheap.
 DURATION_S = 14.0
@@ -61,3 +61,13 @@ def test_speedups_are_the_quotients_of_the_reported_times(figures) -> None:
         assert figures[f"sim_speedup_vs_{peer}_median"] == pytest.approx(
             figures[f"{peer}_cpu_median_s"] / figures["sim_cpu_median_s"]
         )
+
+
+@pytest.mark.slow
+def test_the_diagnose_figures_are_the_two_loops_side_by_side() -> None:
+    figures = bench_diagnose(duration_s=20.0)
+    assert figures["diag_log_s"] == 20.0
+    assert figures["diag_speedup_vs_python"] == pytest.approx(
+        figures["diag_python_cpu_s"] / figures["diag_cpu_s"]
+    )
+    assert figures["diag_same_verdict"] is True

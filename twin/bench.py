@@ -284,7 +284,54 @@ def run_all(quick: bool = False) -> dict[str, Any]:
     figures.update(bench_estimator(duration_s=20.0 if quick else 60.0))
     figures.update(bench_service(duration_s=6.0 if quick else 20.0))
     figures.update(bench_alerts())
+    figures.update(bench_diagnose(duration_s=30.0 if quick else DIAGNOSE_LOG_S))
     return figures
+
+
+DIAGNOSE_LOG_S = 120.0
+
+
+def bench_diagnose(duration_s: float = DIAGNOSE_LOG_S) -> dict[str, Any]:
+    """``twin diagnose`` of a generated field log (``_field_log``) with the field model,
+    one job, one BLAS thread: CPU time of the whole command with the compiled simulator
+    loop and with the Python one (``LOOP_ENV``), run one after the other, and whether
+    the two answer alike."""
+    import json
+    import os
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from twin.sim.simulator import LOOP_ENV
+
+    def run(loop: str, log: Path, out: Path) -> tuple[float, dict[str, Any]]:
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        env[LOOP_ENV] = loop
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        args = ("--model", str(model_path("field-model1")), "--jobs", "1")
+        subprocess.run(
+            [sys.executable, "-m", "twin", "diagnose", str(log), "--out", str(out), *args],
+            env=env,
+            check=True,
+            capture_output=True,
+        )
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        return cpu, json.loads((out / "diagnosis.json").read_text())
+
+    with tempfile.TemporaryDirectory() as d:
+        log = _field_log(Path(d) / "f.mcap", duration_s)
+        compiled_cpu, compiled = run("compiled", log, Path(d) / "compiled")
+        python_cpu, python = run("python", log, Path(d) / "python")
+    return {
+        "diag_log_s": duration_s,
+        "diag_cpu_s": compiled_cpu,
+        "diag_python_cpu_s": python_cpu,
+        "diag_speedup_vs_python": python_cpu / compiled_cpu,
+        "diag_same_verdict": compiled["verdict"] == python["verdict"],
+    }
 
 
 def _field_log(path: Any, duration_s: float) -> Any:

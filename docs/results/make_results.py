@@ -105,6 +105,11 @@ BENCH = {
     "alerts_ss_clear_delay_periods": "cleared after the end (periods)",
     "alerts_ss_class_accuracy": "share of the active time with the true class",
     "alerts_formation_delay_s": "formation change alert after the change (s)",
+    "diag_log_s": "twin diagnose: length of the generated field log (s)",
+    "diag_cpu_s": "twin diagnose, the whole command, one job: CPU time (s)",
+    "diag_python_cpu_s": "the same with the simulator's Python loop (s)",
+    "diag_speedup_vs_python": "Python loop CPU time / compiled loop CPU time",
+    "diag_same_verdict": "both answer with the same verdict",
 }
 # The service figures: who answered, at which replay rate, what was measured.
 SERVICES = {
@@ -142,6 +147,8 @@ BENCH.update(
 TARGETS = {
     "sim_realtime_factor": ">= 2000",
     "sim_speedup_vs_lsoda": ">= 10",
+    "diag_speedup_vs_python": ">= 5",
+    "diag_same_verdict": "True",
     "svc_1x_processing_p99_ms": "< 5",
     "svc_1x_e2e_p99_ms": "< 20",
     "svc_20x_kept_up": "True",
@@ -149,7 +156,7 @@ TARGETS = {
 }
 # The bench's figures on three pages: simulator, twin and alert node.
 BENCH_PARTS = {
-    "bench_sim": ("sim_", "modes_"),
+    "bench_sim": ("sim_", "modes_", "diag_"),
     "bench_twin": ("est_", "svc", "relay_"),
     "bench_alerts": ("alerts_",),
 }

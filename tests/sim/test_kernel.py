@@ -16,7 +16,7 @@ from twin.physics.base import EFFECTS, LAWS, BitContext, EffectBase, State
 from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig
 from twin.sim import kernel
-from twin.sim.simulator import Drive, SimResult, simulate
+from twin.sim.simulator import LOOP_ENV, Drive, SimResult, simulate
 
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))
@@ -190,3 +190,17 @@ def test_the_cache_is_keyed_by_the_compiled_sources(tmp_path, monkeypatch) -> No
     before = kernel._cache_dir()
     source.write_text("x = 2\n")
     assert kernel._cache_dir() != before
+
+
+def test_the_environment_can_make_every_run_step_in_python(monkeypatch) -> None:
+    drive = Drive.constant(120.0, 244.2e3)
+    compiled = simulate(FIELD, MODEL1, drive, duration_s=20.0, compiled=True)
+    python = simulate(FIELD, MODEL1, drive, duration_s=20.0, compiled=False)
+    # the loops differ by rounding, so the default's loop can be told from its output
+    assert not np.array_equal(compiled.omega_bit_rad_s, python.omega_bit_rad_s)
+    monkeypatch.setenv(LOOP_ENV, "python")
+    chosen = simulate(FIELD, MODEL1, drive, duration_s=20.0)
+    np.testing.assert_array_equal(chosen.omega_bit_rad_s, python.omega_bit_rad_s)
+    # a run that chooses is not overridden
+    forced = simulate(FIELD, MODEL1, drive, duration_s=20.0, compiled=True)
+    np.testing.assert_array_equal(forced.omega_bit_rad_s, compiled.omega_bit_rad_s)

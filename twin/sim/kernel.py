@@ -39,7 +39,8 @@ from twin.physics.effects import (
 )
 from twin.physics.laws import _dry_friction as dry
 from twin.physics.laws import field_piecewise, simplified, tanh
-from twin.sim.simulator import clipped_slope, implicit_slip, probe_rad_s
+from twin.sim import bitstep
+from twin.sim.bitstep import clipped_slope, implicit_slip, probe_rad_s
 
 LAW_FORMS = ("field_piecewise", "tanh", "dry", "simplified")
 EFFECT_FORMS = ("stribeck", "formation_change", "bit_lobes", "axial_coupling", "hysteresis")
@@ -84,8 +85,10 @@ for _formula in (
 
 
 def _compiled_sources() -> list[Path]:
-    """The sources the compiled loop is built from: the physics package and this module."""
-    return [*sorted(Path(twin.physics.__file__).parent.rglob("*.py")), Path(__file__)]
+    """The sources the compiled loop is built from: the physics package, the bit's step
+    and this module."""
+    physics = sorted(Path(twin.physics.__file__).parent.rglob("*.py"))
+    return [*physics, Path(bitstep.__file__), Path(__file__)]
 
 
 def _cache_dir() -> Path:

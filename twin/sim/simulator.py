@@ -20,6 +20,7 @@ Distributed (node) torques from effects are smooth by contract and are held over
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -31,9 +32,13 @@ from twin.errors import SimulationError
 from twin.physics.base import BitContext, EffectBase, State
 from twin.physics.model import Model
 from twin.rig import LumpedChain
+from twin.sim.bitstep import clipped_slope, implicit_slip, probe_rad_s
 from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
 
 STARTS = ("rest", "steady")
+# ``DRILL_TWIN_SIMULATOR=python`` makes every run that does not choose step in Python (the
+# reference loop), so a whole command can be timed or checked against it.
+LOOP_ENV = "DRILL_TWIN_SIMULATOR"
 # A set point or WOB beyond the channel table's plausible range is a unit error.
 MAX_SPEED_RPM = MAX_RPM
 # A run whose records would take more memory than this is refused before anything is
@@ -44,43 +49,6 @@ MAX_STEP_S = 1.0
 # No run longer than this fits MAX_RECORD_BYTES, even at the coarsest step and with the
 # smallest model (two states: 9 words a step), so a flag asking for more is refused at once.
 MAX_DURATION_S = MAX_RECORD_BYTES / (8 * 9) * MAX_STEP_S
-
-
-def probe_rad_s(w0: float) -> float:
-    """The speed step of the kinetic torque's finite-difference slope about ``w0``."""
-    return max(1e-6, 1e-4 * abs(w0))
-
-
-def clipped_slope(t0: float, t1: float, sgn: float, h: float, b: float) -> float:
-    """The slope (t1 - t0) / h in the direction ``sgn``, clipped at -1/(2b) so the implicit
-    step stays solvable on steep weakening (module doc)."""
-    return max(-0.5 / b, (t1 - t0) * sgn / h)
-
-
-def implicit_slip(
-    w_free: float,
-    b: float,
-    t_hold: float,
-    t_static: float,
-    sgn: float,
-    w0: float,
-    t0: float,
-    slope: float,
-) -> tuple[float, float]:
-    """The slipping step (module doc): bit torque held over the step and bit speed at its
-    end, from the free prediction ``w_free``, the sensitivity ``b``, the hold and static
-    torques and the kinetic torque linearized about ``w0`` in the direction ``sgn``; a slip
-    that would carry the bit through zero ends in stick when the rock can hold it."""
-    bs = b * slope
-    theta = 0.5 if bs <= 2.0 else 1.0 - 1.0 / bs
-    w_new = (w_free - b * t0 + theta * bs * w0) / (1.0 + theta * bs)
-    torque = t0 + theta * slope * (w_new - w0)
-    if w_new * sgn <= 0.0:
-        if abs(t_hold) <= t_static:
-            return t_hold, 0.0
-        torque = math.copysign(t_static, t_hold)
-        w_new = w_free - b * torque
-    return torque, w_new
 
 
 @dataclass(frozen=True)
@@ -541,6 +509,8 @@ def _program(stepper: Stepper, compiled: bool | None) -> Any:
     """The compiled program of the run (``twin.sim.kernel.Program``), or None to step in
     Python. The kernel module is imported only here: numba costs a third of a second to
     import, which commands that never simulate should not pay."""
+    if compiled is None and os.environ.get(LOOP_ENV) == "python":
+        compiled = False
     if compiled is False:
         return None
     from twin.sim import kernel
