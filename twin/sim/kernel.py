@@ -4,8 +4,9 @@
 Laws and effects stay Python dataclasses. A law or effect that has a compiled form says so
 by its ``kernel_spec()`` (a form named here, and its parameters); the forms call the very
 module-level formula functions that the classes' methods call, compiled here with
-``register_jitable``, so each formula is written once. A part without a compiled form (a
-plug-in, a law or effect with memory) makes the run step in Python, with a one-line notice.
+``register_jitable``, so each formula is written once; an effect's memory is an array of
+the loop. A part without a compiled form (a plug-in, a law with memory) makes the run step
+in Python, with a one-line notice.
 
 The compiled loop is cached on disk (numba ``cache=True``) under a directory keyed by the
 sources it compiles, so an edited formula is never served from a stale cache.
