@@ -379,8 +379,28 @@ def baselines(
     return out
 
 
+# Every score leaves out the start-up: the filter's first seconds, while it settles.
+SCORE_SKIP_S = 10.0
+
+
+def scored_reference(
+    log: CheckedLog, config: FilterConfig, t0_ns: int, skip_s: float = SCORE_SKIP_S
+) -> Reference:
+    """``reference``, refused when it ends within the first ``skip_s``: such a score would
+    be made on no sample at all."""
+    ref = reference(log, config, t0_ns)
+    span_s = (int(ref.t_ns[-1]) - int(ref.t_ns[0])) / 1e9
+    if span_s <= skip_s:
+        raise EstimationError(
+            f"{log.path}: nothing to score: its {ref.name} reference spans {span_s:.1f} s and "
+            f"every score leaves out the first {skip_s:g} s (the filter settling); score a "
+            "longer log"
+        )
+    return ref
+
+
 def score(
-    run: Run, log: Log | CheckedLog, config: FilterConfig, skip_s: float = 10.0
+    run: Run, log: Log | CheckedLog, config: FilterConfig, skip_s: float = SCORE_SKIP_S
 ) -> dict[str, Any]:
     """RMSE and 2-sigma coverage against the ``reference`` (named in the result), overall
     and per mode, for the filter (``realtime``) and the smoother (``smoothed``), and the
@@ -388,7 +408,7 @@ def score(
     are the samples where the reference has no data (counted, ``*_without_reference``);
     ``damage`` is what the file lost (``replay.checked``, ``{}`` for a clean file)."""
     checked = _checked(log)
-    ref = reference(checked, config, run.t0_ns)
+    ref = scored_reference(checked, config, run.t0_ns, skip_s)
     srpm = _srpm(checked)
     start = ref.t_ns[0] + int(skip_s * 1e9)
     result: dict[str, Any] = {
@@ -555,7 +575,7 @@ def estimate_file(
     cfg = config_for_log(checked, config or FilterConfig())
     if with_score:
         # a score that cannot be made fails before the filter runs
-        reference(checked, cfg, surface[0].msg.t_ns)
+        scored_reference(checked, cfg, surface[0].msg.t_ns)
     chain = chain or chain_of_log(checked.log)
     needed = cfg.use_downhole or (with_score and not checked.of_topic(TRUTH.name))
     clock = downhole_clock(checked, model, cfg, chain, downhole_clock_offset_s, needed)
