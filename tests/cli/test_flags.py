@@ -1,5 +1,6 @@
 """Numeric flags are bounded by argparse before any work starts, naming the value and the
-range; the ranges are the simulator's and the channel table's limits."""
+range; the ranges are the simulator's and the channel table's limits. Name lists must name
+something."""
 
 from __future__ import annotations
 
@@ -35,6 +36,9 @@ LOG = ["log.mcap", "--model", "m.yaml"]
         (["diagnose", *LOG, "--out", "d", "--dt", "5"], "--dt: 5 is outside"),
         (["diagnose", *LOG, "--out", "d", "--jobs", "0"], "--jobs: 0 is outside"),
         (["calibrate", *LOG, "--fit", "law.mu", "--out", "o", "--iterations", "0"], "0 is outside"),
+        (["calibrate", *LOG, "--fit", " , ", "--out", "o"], "--fit: no name in ' , '"),
+        (["diagnose", *LOG, "--out", "d", "--effects", ","], "--effects: no name in ','"),
+        (["export", "l.mcap", "--out", "d", "--topics", ""], "--topics: no name in ''"),
         (["alerts", "--offline", "l.mcap", "--hysteresis", "200"], "--hysteresis: 200 is outside"),
         (["alerts", "--offline", "l.mcap", "--window", "-1"], "--window: -1 is outside"),
         (["replay", "l.mcap", "--rig-id", "r", "--rate", "0"], "--rate: 0 is outside (0 .. 1e+06]"),

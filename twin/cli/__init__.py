@@ -95,6 +95,14 @@ def replay_rate(text: str) -> str:
     return text
 
 
+def names(text: str) -> list[str]:
+    """A comma list of names (``--effects a,b``, ``--topics``, ``--fit``), spaces ignored."""
+    found = [n.strip() for n in text.split(",") if n.strip()]
+    if not found:
+        raise argparse.ArgumentTypeError(f"no name in {text!r}: give NAME[,NAME...]")
+    return found
+
+
 def add_metrics_option(p: argparse.ArgumentParser) -> None:
     """``--metrics HOST:PORT``: a long-lived service's Prometheus endpoint (off by default)."""
     p.add_argument(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from twin.cli import COUNT, STEP_S, bounded
+from twin.cli import COUNT, STEP_S, bounded, names
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--fit",
         required=True,
+        type=names,
         metavar="NAME,...",
         help="parameters: rig.<inertias|stiffness|damping|ground_damping>.<i>, law.<p>, "
         "<effect>.<p>",
@@ -56,12 +57,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from twin.diagnose.calibrate import run_calibration
 
-    names = [n.strip() for n in args.fit.split(",") if n.strip()]
     result = run_calibration(
         args.log,
         args.rig,
         args.model,
-        names,
+        args.fit,
         args.window,
         args.validation,
         args.dt,

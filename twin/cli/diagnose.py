@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from replay.units import UNIT_SYSTEMS, describe_systems
-from twin.cli import COUNT, STEP_S, add_fleet_options, bounded
+from twin.cli import COUNT, STEP_S, add_fleet_options, bounded, names
 from twin.fleet import Command, dispatch
 
 
@@ -36,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--effects",
         default=None,
+        type=names,
         metavar="NAME,...",
         help="candidate effects (default: every registered effect not in the model)",
     )
@@ -76,7 +77,7 @@ def diagnose_log(args: argparse.Namespace) -> dict[str, Any]:
         window=args.window,
         ladder=args.ladder,
         residual=args.residual,
-        effects=[e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else None,
+        effects=args.effects,
         dt_s=args.dt,
         jobs=args.jobs,
         out=out,

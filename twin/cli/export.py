@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from replay.tables import FORMATS
+from twin.cli import names
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--topics",
         default=None,
+        type=names,
         metavar="TOPIC,...",
         help="the topics to export (default: every topic with an accepted message)",
     )
@@ -34,9 +36,6 @@ def run(args: argparse.Namespace) -> int:
     checked = open_checked(args.log)
     for line in checked.report_lines():  # damage is told, the readable part exported
         print(line, file=sys.stderr)
-    topics = None
-    if args.topics is not None:
-        topics = [t.strip() for t in args.topics.split(",") if t.strip()]
-    for path, tab in export(checked, Path(args.out), args.format, topics):
+    for path, tab in export(checked, Path(args.out), args.format, args.topics):
         print(f"wrote {path}: {tab.n_rows} rows, {len(tab.columns)} columns")
     return 0
