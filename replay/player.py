@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from replay import ReplayError, codec
 from replay.mcaplog import Log, LogMessage, read_log
-from replay.service import Runtime, ServiceSettings, Worker
+from replay.service import Runtime, ServiceSettings, Worker, health_message
 from replay.topics import HEALTH, TRUTH, encode_seq, key, meta_key, topic
 from replay.zenoh_io import RouterLink, json_encoding
 
@@ -468,13 +468,8 @@ class _Player(Worker):
 
 
 def _finished(session: zenoh.Session, rig_id: str, report: ReplayReport) -> None:
-    fields = {
-        "t_ns": time.time_ns(),
-        "service": REPLAY_SERVICE,
-        "status": "finished",
-        "message": f"published {sum(report.published.values())}, {report.loss_text()}",
-        "counters": report.counters(),
-    }
+    told = f"published {sum(report.published.values())}, {report.loss_text()}"
+    fields = health_message(REPLAY_SERVICE, "finished", report.counters(), [told])
     session.put(
         key(rig_id, HEALTH.name, service=REPLAY_SERVICE),
         codec.encode(HEALTH.name, fields),

@@ -159,6 +159,7 @@ def estimate(
     downhole_clock_offset_s: float | None = None,
     out: PathLike | None = None,
     score: bool = False,
+    score_skip_s: float | None = None,
     say: Say = _stderr,
 ) -> Estimates:
     """``twin estimate``: the twin's filter and smoother over the log at ``log``.
@@ -175,6 +176,7 @@ def estimate(
             scenario record, else measured from the log).
         out: when given, an MCAP file for ``bit_state`` and ``bit_state_smoothed``.
         score: also score against the log's truth (or the withheld downhole stream).
+        score_skip_s: the start-up every score leaves out, s (default 10).
         say: where what the file lost and the downhole clock are told.
 
     Returns:
@@ -197,6 +199,7 @@ def estimate(
         config=config,
         out=out,
         with_score=score,
+        **({} if score_skip_s is None else {"score_skip_s": score_skip_s}),
         downhole_clock_offset_s=downhole_clock_offset_s,
         say=say,
     )

@@ -102,7 +102,7 @@ def test_a_score_that_cannot_be_made_fails_before_the_filter_runs(
 
 
 def test_a_log_within_the_left_out_start_up_is_not_scored_on_nothing(
-    twin_any: Callable[..., Any], tmp_path: Path
+    twin_any: Callable[..., Any], twin: Callable[..., Any], tmp_path: Path
 ) -> None:
     short = tmp_path / "short.mcap"
     generate(GenerateSettings("field", duration_s=8.0, seed=2, surface_hz=50.0), short)
@@ -110,7 +110,10 @@ def test_a_log_within_the_left_out_start_up_is_not_scored_on_nothing(
     done = twin_any("estimate", str(short), "--model", MODEL, "--score", "--out", str(out))
     (line,) = _failed(done)
     assert "nothing to score" in line and "first 10 s" in line and str(short) in line, line
+    assert "--score-skip" in line, line
     assert not out.exists()  # refused before the filter ran
+    scores = _scores(twin, short, "--score-skip", "2")
+    assert scores["skip_s"] == 2.0 and scores["realtime"]["all"]["n"] > 0
 
 
 def test_a_run_without_weight_on_bit_is_an_error_that_says_how_to_give_it(

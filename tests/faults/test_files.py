@@ -93,7 +93,9 @@ def _commands(
     twin_any: Callable[..., subprocess.CompletedProcess[str]], path: Path
 ) -> tuple[subprocess.CompletedProcess[str], ...]:
     model = str(model_path("field-model1"))
-    est = twin_any("estimate", str(path), "--model", model, "--score", timeout_s=TIMEOUT_S)
+    # the logs are short (6 s): the score leaves out only the first second
+    score = ("--score", "--score-skip", "1")
+    est = twin_any("estimate", str(path), "--model", model, *score, timeout_s=TIMEOUT_S)
     alerts = twin_any("alerts", "--offline", str(path), "--json", timeout_s=TIMEOUT_S)
     for done in (est, alerts):
         assert "Traceback" not in done.stderr, done.stderr

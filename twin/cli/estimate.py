@@ -8,7 +8,9 @@ import sys
 from typing import Any
 
 from twin.cli import ELEMENT_M, STEP_S, WOB_N, add_fleet_options, bounded
+from twin.estimate.config import SCORE_SKIP_S
 from twin.fleet import Command, dispatch
+from twin.physics.base import at_least
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,6 +31,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--no-downhole", action="store_true", help="withhold the downhole stream")
     p.add_argument("--score", action="store_true", help="print JSON scores against truth")
+    p.add_argument(
+        "--score-skip",
+        type=bounded(at_least(0.0, 3600.0), "s"),
+        default=SCORE_SKIP_S,
+        metavar="S",
+        help=f"the start-up the score leaves out, s (default {SCORE_SKIP_S:g}: the filter "
+        "settling)",
+    )
     p.add_argument(
         "--wob", type=bounded(WOB_N, "N"), default=None, help="WOB (N) when no stream has it"
     )
@@ -73,6 +83,7 @@ def estimate_log(args: argparse.Namespace) -> dict[str, Any]:
         downhole_clock_offset_s=args.downhole_clock_offset,
         out=args.out,
         score=args.score,
+        score_skip_s=args.score_skip,
     )
     run_ = est.run
     for gap in run_.gaps:

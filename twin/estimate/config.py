@@ -9,6 +9,8 @@ from replay.channels import modelled, signal
 from replay.topics import DOWNHOLE, SURFACE
 from twin.estimate import EstimationError
 
+# Every score leaves out the start-up: the filter's first seconds, while it settles.
+SCORE_SKIP_S = 10.0
 # The signals the filter measures (the channel table's modelled ones).
 MEASURED_SIGNALS = (*modelled(SURFACE.name), *modelled(DOWNHOLE.name))
 

@@ -49,7 +49,7 @@ from replay.topics import (
 from twin.analysis.modes import natural_frequencies
 from twin.estimate import EstimationError
 from twin.estimate.clock import ClockFit, fit_offset, search_half_range_s
-from twin.estimate.config import FilterConfig
+from twin.estimate.config import SCORE_SKIP_S, FilterConfig
 from twin.estimate.estimator import Estimator
 from twin.estimate.intake import surface_clock_s
 from twin.estimate.messages import bit_state_fields, health_fields, smoothed_fields
@@ -379,10 +379,6 @@ def baselines(
     return out
 
 
-# Every score leaves out the start-up: the filter's first seconds, while it settles.
-SCORE_SKIP_S = 10.0
-
-
 def scored_reference(
     log: CheckedLog, config: FilterConfig, t0_ns: int, skip_s: float = SCORE_SKIP_S
 ) -> Reference:
@@ -393,8 +389,8 @@ def scored_reference(
     if span_s <= skip_s:
         raise EstimationError(
             f"{log.path}: nothing to score: its {ref.name} reference spans {span_s:.1f} s and "
-            f"every score leaves out the first {skip_s:g} s (the filter settling); score a "
-            "longer log"
+            f"every score leaves out the first {skip_s:g} s (the filter settling): score a "
+            "longer log, or leave out less with --score-skip S"
         )
     return ref
 
@@ -561,6 +557,7 @@ def estimate_file(
     config: FilterConfig | None = None,
     out: str | Path | None = None,
     with_score: bool = False,
+    score_skip_s: float = SCORE_SKIP_S,
     downhole_clock_offset_s: float | None = None,
     say: Callable[[str], None] = print,
 ) -> tuple[Run, dict[str, Any] | None]:
@@ -575,7 +572,7 @@ def estimate_file(
     cfg = config_for_log(checked, config or FilterConfig())
     if with_score:
         # a score that cannot be made fails before the filter runs
-        scored_reference(checked, cfg, surface[0].msg.t_ns)
+        scored_reference(checked, cfg, surface[0].msg.t_ns, score_skip_s)
     chain = chain or chain_of_log(checked.log)
     needed = cfg.use_downhole or (with_score and not checked.of_topic(TRUTH.name))
     clock = downhole_clock(checked, model, cfg, chain, downhole_clock_offset_s, needed)
@@ -585,7 +582,7 @@ def estimate_file(
     run = run_log(checked, model, cfg, chain, out)
     if not with_score:
         return run, None
-    scores = score(run, checked, cfg)
+    scores = score(run, checked, cfg, score_skip_s)
     if clock is not None:
         scores["downhole_clock"] = clock.to_dict()
     return run, scores
