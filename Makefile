@@ -10,6 +10,8 @@ $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,scale]'
+	# the simulator's compiled loop, compiled once into its cache (twin/sim/kernel.py)
+	$(PY) -c 'from twin.sim import kernel; kernel.compile_now()'
 	touch $(STAMP)
 
 # `twin up` without a terminal: a generated 240 s field log (stick-slip, then a formation

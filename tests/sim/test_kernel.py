@@ -204,3 +204,17 @@ def test_the_environment_can_make_every_run_step_in_python(monkeypatch) -> None:
     # a run that chooses is not overridden
     forced = simulate(FIELD, MODEL1, drive, duration_s=20.0, compiled=True)
     np.testing.assert_array_equal(forced.omega_bit_rad_s, compiled.omega_bit_rad_s)
+
+
+def test_the_warm_up_compiles_the_one_signature_every_run_uses() -> None:
+    kernel.compile_now()
+    compiled = list(kernel.run_loop.signatures)
+    assert len(compiled) == 1
+    # runs of other rigs, models, tops and effects find it: nothing more is compiled
+    for model in (*LAW_CASES.values(), *EFFECT_CASES.values()):
+        simulate(FIELD, model, Drive.constant(120.0, 244.2e3), duration_s=0.5, compiled=True)
+    chain = load_rig(rig_path("puc-lab"))
+    simulate(
+        chain, load_model(model_path("puc-lab-model")), Drive.constant(55.0, 50.0), duration_s=0.5
+    )
+    assert list(kernel.run_loop.signatures) == compiled
