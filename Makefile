@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,scale]'
 	# the simulator's compiled loop, compiled once into its cache (twin/sim/kernel.py)
-	$(PY) -c 'from twin.sim import kernel; kernel.compile_now()'
+	$(PY) -c 'from twin.sim.simulator import compile_kernel; compile_kernel()'
 	touch $(STAMP)
 
 # `twin up` without a terminal: a generated 240 s field log (stick-slip, then a formation

@@ -16,7 +16,7 @@ from twin.physics.base import EFFECTS, LAWS, BitContext, EffectBase, State
 from twin.physics.model import load_model, parse_model
 from twin.rig import load_rig
 from twin.sim import kernel
-from twin.sim.simulator import LOOP_ENV, Drive, SimResult, simulate
+from twin.sim.simulator import LOOP_ENV, Drive, SimResult, compile_kernel, simulate
 
 FIELD = load_rig(rig_path("field-5200m"))
 MODEL1 = load_model(model_path("field-model1"))
@@ -207,7 +207,7 @@ def test_the_environment_can_make_every_run_step_in_python(monkeypatch) -> None:
 
 
 def test_the_warm_up_compiles_the_one_signature_every_run_uses() -> None:
-    kernel.compile_now()
+    compile_kernel()
     compiled = list(kernel.run_loop.signatures)
     assert len(compiled) == 1
     # runs of other rigs, models, tops and effects find it: nothing more is compiled

@@ -462,18 +462,3 @@ def run_program(
         bool(start.stuck),
         *records,
     )
-
-
-def compile_now() -> None:
-    """Compile the loop into its cache now (``make`` runs it at install): one short run of a
-    two-node string, whose argument types are those of every run."""
-    from twin.physics.model import parse_model
-    from twin.rig import parse_rig
-    from twin.sim.simulator import Drive, simulate
-
-    chain = parse_rig(
-        "name: warm-up\nlumped: {inertias: [2.0, 1.0], stiffness: [50.0], damping: [0.5]}\n"
-        "bit: {diameter: 0.2}\n"
-    )
-    model = parse_model("top_boundary: measured_speed\nbit_rock: {law: coulomb}")
-    simulate(chain, model, Drive.constant(10.0, 100.0), duration_s=0.1, compiled=True)

@@ -30,8 +30,8 @@ from replay.channels import MAX_RPM, MAX_WOB_N
 from replay.units import RAD_S_PER_RPM
 from twin.errors import SimulationError
 from twin.physics.base import BitContext, EffectBase, State
-from twin.physics.model import Model
-from twin.rig import LumpedChain
+from twin.physics.model import Model, parse_model
+from twin.rig import LumpedChain, parse_rig
 from twin.sim.bitstep import clipped_slope, implicit_slip, probe_rad_s
 from twin.sim.linear import KINEMATIC, PI, TORQUE, LinearString, build_linear, discretize
 
@@ -566,3 +566,15 @@ def _result(
         phi_bit_rad=phi,
         effects_active=effect_names,
     )
+
+
+def compile_kernel() -> None:
+    """Compile the simulator's loop (``twin.sim.kernel``) into its cache now; ``make`` runs
+    it at install. One short run of a two-node string: its argument types are those of
+    every run."""
+    chain = parse_rig(
+        "name: warm-up\nlumped: {inertias: [2.0, 1.0], stiffness: [50.0], damping: [0.5]}\n"
+        "bit: {diameter: 0.2}\n"
+    )
+    model = parse_model("top_boundary: measured_speed\nbit_rock: {law: coulomb}")
+    simulate(chain, model, Drive.constant(10.0, 100.0), duration_s=0.1, compiled=True)
